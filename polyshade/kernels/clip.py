@@ -1,0 +1,336 @@
+"""The triangle stage: project vertices, cull, clip in clip space, and build the draw list.
+
+Clip space is OpenGL's: a point is inside the view volume when -w <= x, y, z <= w. Triangles are
+clipped against the near plane (z = -w) before the divide by w, so a triangle crossing the eye's
+plane is drawn correctly where it is visible, and against a guard band far outside the image, so
+screen coordinates stay small enough for the rasterizer's exact fixed-point edge walk. The far
+plane is applied per sample by the rasterizer (z_ndc > 1 is not drawn), which gives the same
+pixels as OpenGL's geometric far clip.
+
+The result is a *draw list*: triangles in file order (a clipped triangle replaced in place by the
+fan of its clipped polygon) whose vertex indices point into the mesh's vertices (index < k) or
+into the extra vertices the clipper made (index k + e).
+"""
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from .edgewalk import HALF, SUBPIXEL, ceil_div, snap
+
+# Vertex outcode bits.
+OUT_NEAR = 1          # z < -w (or w <= 0): in front of the near plane, no valid projection
+OUT_FAR = 2
+OUT_LEFT = 4
+OUT_RIGHT = 8
+OUT_BOTTOM = 16
+OUT_TOP = 32
+OUT_GUARD = 64        # outside the guard band: the fixed-point coordinates would grow too large
+OUT_VIEW = OUT_NEAR | OUT_FAR | OUT_LEFT | OUT_RIGHT | OUT_BOTTOM | OUT_TOP
+
+# Guard band: how far beyond the image, in pixels, screen coordinates may lie before the triangle
+# is clipped. With SUBPIXEL = 256 units a pixel, coordinates stay below 2**28 units and every
+# product the edge walker forms stays below 2**59, far from int64 overflow.
+GUARD_BAND_PX = 2 ** 19
+
+# Triangle status codes written by classify_triangles (also the --stats categories).
+ST_OUTSIDE = 0        # entirely outside one plane of the view volume
+ST_DRAW = 1           # drawn as it is
+ST_CLIP = 2           # crosses the near plane or the guard band: clipped, its pieces drawn
+ST_BACK = 3           # back face, culled
+ST_EDGE_ON = 4        # seen exactly edge-on (zero area on screen)
+ST_NO_PIXEL = 5       # covers no pixel centre (its bounding box holds none)
+N_STATUS = 6
+
+MAX_POLY = 9          # a triangle clipped by 5 planes has at most 3 + 5 vertices (+1 slack)
+
+
+def guard_factors(width, height):
+    """(gx, gy): the guard band is |x| <= gx * w, |y| <= gy * w in clip space."""
+    return 1.0 + 2.0 * GUARD_BAND_PX / width, 1.0 + 2.0 * GUARD_BAND_PX / height
+
+
+@njit(cache=True, parallel=True)
+def project_vertices(clip, width, height, gx, gy, screen, outcode):
+    """Divide by w and apply the viewport, for vertices that have a valid projection.
+
+    clip: (k, 4) float64 clip-space positions. screen: (k, 4) float64 output
+    [x_screen, y_screen (pixels, row 0 at the top), z_ndc, 1 / w]. outcode: (k,) uint8 output.
+    Vertices in front of the near plane or outside the guard band get screen = 0 (never used:
+    their triangles go to the clipper).
+    """
+    for v in prange(clip.shape[0]):
+        x = clip[v, 0]
+        y = clip[v, 1]
+        z = clip[v, 2]
+        w = clip[v, 3]
+        code = 0
+        if z < -w or not w > 0.0:
+            code |= OUT_NEAR
+        if z > w:
+            code |= OUT_FAR
+        if x < -w:
+            code |= OUT_LEFT
+        if x > w:
+            code |= OUT_RIGHT
+        if y < -w:
+            code |= OUT_BOTTOM
+        if y > w:
+            code |= OUT_TOP
+        if x < -gx * w or x > gx * w or y < -gy * w or y > gy * w:
+            code |= OUT_GUARD
+        if code & (OUT_NEAR | OUT_GUARD):
+            screen[v, 0] = 0.0
+            screen[v, 1] = 0.0
+            screen[v, 2] = 0.0
+            screen[v, 3] = 0.0
+        else:
+            inv_w = 1.0 / w
+            screen[v, 0] = (x * inv_w + 1.0) * 0.5 * width
+            screen[v, 1] = (1.0 - y * inv_w) * 0.5 * height
+            screen[v, 2] = z * inv_w
+            screen[v, 3] = inv_w
+        outcode[v] = code
+
+
+@njit(cache=True)
+def facing_det(clip, a, b, c):
+    """det[[x, y, w]] of three clip-space vertices: > 0 front-facing (counter-clockwise in NDC).
+
+    For a perspective projection this equals a positive multiple of dot(n, eye - v0) in eye space,
+    so it is the exact facing test even for triangles that cross the eye's plane.
+    """
+    x0, y0, w0 = clip[a, 0], clip[a, 1], clip[a, 3]
+    x1, y1, w1 = clip[b, 0], clip[b, 1], clip[b, 3]
+    x2, y2, w2 = clip[c, 0], clip[c, 1], clip[c, 3]
+    return x0 * (y1 * w2 - w1 * y2) - y0 * (x1 * w2 - w1 * x2) + w0 * (x1 * y2 - y1 * x2)
+
+
+@njit(cache=True, parallel=True)
+def classify_triangles(clip, screen, outcode, triangles, cull_back, width, height, status, facing):
+    """Decide per triangle: outside, back-face culled, edge-on, no pixel, drawn, or clipped.
+
+    triangles: (m, 3) int32. cull_back: drop back faces. status: (m,) int8 output (ST_* codes).
+    facing: (m,) int8 output, +1 front, -1 back (kept for two-sided lighting).
+    """
+    for f in prange(triangles.shape[0]):
+        a = triangles[f, 0]
+        b = triangles[f, 1]
+        c = triangles[f, 2]
+        facing[f] = 1
+        if outcode[a] & outcode[b] & outcode[c] & OUT_VIEW:
+            status[f] = ST_OUTSIDE
+            continue
+        det = facing_det(clip, a, b, c)
+        if det == 0.0 or not (det == det):
+            status[f] = ST_EDGE_ON
+            continue
+        if det < 0.0:
+            facing[f] = -1
+            if cull_back:
+                status[f] = ST_BACK
+                continue
+        if (outcode[a] | outcode[b] | outcode[c]) & (OUT_NEAR | OUT_GUARD):
+            status[f] = ST_CLIP
+            continue
+        # Reject a triangle whose bounding box holds no pixel centre inside the image.
+        xa = snap(screen[a, 0])
+        xb = snap(screen[b, 0])
+        xc = snap(screen[c, 0])
+        ya = snap(screen[a, 1])
+        yb = snap(screen[b, 1])
+        yc = snap(screen[c, 1])
+        col0 = max(ceil_div(min(xa, min(xb, xc)) - HALF, SUBPIXEL), 0)
+        col1 = min(ceil_div(max(xa, max(xb, xc)) - HALF, SUBPIXEL), width)
+        row0 = max(ceil_div(min(ya, min(yb, yc)) - HALF, SUBPIXEL), 0)
+        row1 = min(ceil_div(max(ya, max(yb, yc)) - HALF, SUBPIXEL), height)
+        if col0 >= col1 or row0 >= row1:
+            status[f] = ST_NO_PIXEL
+        else:
+            status[f] = ST_DRAW
+
+
+@njit(cache=True)
+def _plane_distance(p, plane, gx, gy):
+    """Signed distance of clip-space point p (4,) to clip plane `plane` (>= 0 inside)."""
+    if plane == 0:
+        return p[2] + p[3]            # near: z >= -w
+    elif plane == 1:
+        return gx * p[3] + p[0]       # guard band left
+    elif plane == 2:
+        return gx * p[3] - p[0]       # guard band right
+    elif plane == 3:
+        return gy * p[3] + p[1]       # guard band bottom
+    else:
+        return gy * p[3] - p[1]       # guard band top
+
+
+@njit(cache=True)
+def _clip_polygon(clip, a, b, c, gx, gy, poly, weights, tmp_poly, tmp_weights):
+    """Sutherland-Hodgman clip of triangle (a, b, c) against the near plane and the guard band.
+
+    poly: (MAX_POLY, 4) clip-space vertices out; weights: (MAX_POLY, 3) their clip-space
+    barycentric weights on (a, b, c), so any per-vertex quantity can be interpolated afterwards.
+    Returns the vertex count (0 when nothing is left). The intersection on an edge is always
+    computed from its inside vertex, so two triangles sharing an edge get bit-identical points.
+    """
+    n = 3
+    for i in range(4):
+        poly[0, i] = clip[a, i]
+        poly[1, i] = clip[b, i]
+        poly[2, i] = clip[c, i]
+    for i in range(3):
+        for j in range(3):
+            weights[i, j] = 1.0 if i == j else 0.0
+    for plane in range(5):
+        m = 0
+        for i in range(n):
+            j = (i + 1) % n
+            di = _plane_distance(poly[i], plane, gx, gy)
+            dj = _plane_distance(poly[j], plane, gx, gy)
+            if di >= 0.0:
+                tmp_poly[m, :] = poly[i, :]
+                tmp_weights[m, :] = weights[i, :]
+                m += 1
+            if (di >= 0.0) != (dj >= 0.0):
+                if di >= 0.0:
+                    t = di / (di - dj)
+                    src, dst = i, j
+                else:
+                    t = dj / (dj - di)
+                    src, dst = j, i
+                for q in range(4):
+                    tmp_poly[m, q] = poly[src, q] + t * (poly[dst, q] - poly[src, q])
+                for q in range(3):
+                    tmp_weights[m, q] = weights[src, q] + t * (weights[dst, q] - weights[src, q])
+                m += 1
+        n = m
+        for i in range(n):
+            poly[i, :] = tmp_poly[i, :]
+            weights[i, :] = tmp_weights[i, :]
+        if n < 3:
+            return 0
+    return n
+
+
+@njit(cache=True)
+def _screen_weights(clip, a, b, c, p, fallback, out):
+    """Weights on (a, b, c) that make a quantity affine in screen space across the original triangle.
+
+    SPEC: with perspective_correct = false the values stay linear in screen space across the
+    original triangle, also where clipping cut it. That is the affine function of NDC (x, y) that
+    takes the vertices' values at their projections (a vertex behind the eye projects through the
+    eye, as OpenGL's noperspective clipping does); out = barycentric coordinates of p's projection
+    in the projected triangle. Falls back to `fallback` (the clip-space weights) where a vertex
+    has w = 0 or the projected triangle is degenerate.
+    """
+    wa = clip[a, 3]
+    wb = clip[b, 3]
+    wc = clip[c, 3]
+    if wa == 0.0 or wb == 0.0 or wc == 0.0 or p[3] == 0.0:
+        out[:] = fallback
+        return
+    xa, ya = clip[a, 0] / wa, clip[a, 1] / wa
+    xb, yb = clip[b, 0] / wb, clip[b, 1] / wb
+    xc, yc = clip[c, 0] / wc, clip[c, 1] / wc
+    xp, yp = p[0] / p[3], p[1] / p[3]
+    area = (xb - xa) * (yc - ya) - (xc - xa) * (yb - ya)
+    if area == 0.0 or not (area == area):
+        out[:] = fallback
+        return
+    lb = ((xp - xa) * (yc - ya) - (xc - xa) * (yp - ya)) / area
+    lc = ((xb - xa) * (yp - ya) - (xp - xa) * (yb - ya)) / area
+    out[0] = 1.0 - lb - lc
+    out[1] = lb
+    out[2] = lc
+
+
+@njit(cache=True)
+def clip_triangles(clip, triangles, faces, perspective, width, height, gx, gy,
+                   extra_screen, extra_weights, extra_source, piece_count, pieces):
+    """Clip the triangles `faces` (indices into `triangles`) and emit their pieces.
+
+    For each clipped face i: piece_count[i] pieces, written as rows pieces[offset:offset+count]
+    of local polygon vertex numbers turned into extra-vertex indices (relative to the extra arrays).
+    extra_screen (E, 4): [x_screen, y_screen, z_ndc, 1/w] of each new vertex; extra_weights (E, 3):
+    weights on the source triangle's vertices for interpolating per-vertex quantities
+    (clip-space weights when perspective, screen-space affine weights otherwise);
+    extra_source (E,): the source face. Capacities: E >= MAX_POLY * len(faces),
+    pieces >= (MAX_POLY - 2) * len(faces). Returns (n_extra_vertices, n_pieces).
+    """
+    poly = np.empty((MAX_POLY, 4))
+    weights = np.empty((MAX_POLY, 3))
+    tmp_poly = np.empty((MAX_POLY, 4))
+    tmp_weights = np.empty((MAX_POLY, 3))
+    screen_w = np.empty(3)
+    n_extra = 0
+    n_pieces = 0
+    for i in range(faces.shape[0]):
+        f = faces[i]
+        a = triangles[f, 0]
+        b = triangles[f, 1]
+        c = triangles[f, 2]
+        n = _clip_polygon(clip, a, b, c, gx, gy, poly, weights, tmp_poly, tmp_weights)
+        piece_count[i] = max(n - 2, 0)
+        first = n_extra
+        for v in range(n):
+            w = poly[v, 3]
+            inv_w = 1.0 / w
+            extra_screen[n_extra, 0] = (poly[v, 0] * inv_w + 1.0) * 0.5 * width
+            extra_screen[n_extra, 1] = (1.0 - poly[v, 1] * inv_w) * 0.5 * height
+            extra_screen[n_extra, 2] = poly[v, 2] * inv_w
+            extra_screen[n_extra, 3] = inv_w
+            if perspective:
+                extra_weights[n_extra, :] = weights[v, :]
+            else:
+                _screen_weights(clip, a, b, c, poly[v], weights[v], screen_w)
+                extra_weights[n_extra, :] = screen_w
+            extra_source[n_extra] = f
+            n_extra += 1
+        for v in range(1, n - 1):
+            pieces[n_pieces, 0] = first
+            pieces[n_pieces, 1] = first + v
+            pieces[n_pieces, 2] = first + v + 1
+            n_pieces += 1
+    return n_extra, n_pieces
+
+
+@njit(cache=True, parallel=True)
+def build_draw_list(triangles, status, facing, offsets, clip_slot, piece_offsets, pieces, n_mesh_vertices,
+                    draw_tris, draw_face, draw_facing):
+    """Write the draw list in file order: each drawn face once, each clipped face as its pieces.
+
+    offsets: (m,) int64 first draw slot of each face. clip_slot: (m,) index of the face among the
+    clipped ones (-1 otherwise); piece_offsets: first piece of each clipped face. Piece vertex
+    indices are shifted by n_mesh_vertices so that draw_tris indexes [mesh vertices | extra vertices].
+    """
+    for f in prange(triangles.shape[0]):
+        s = status[f]
+        slot = offsets[f]
+        if s == ST_DRAW:
+            draw_tris[slot, 0] = triangles[f, 0]
+            draw_tris[slot, 1] = triangles[f, 1]
+            draw_tris[slot, 2] = triangles[f, 2]
+            draw_face[slot] = f
+            draw_facing[slot] = facing[f]
+        elif s == ST_CLIP:
+            ci = clip_slot[f]
+            for p in range(piece_offsets[ci], piece_offsets[ci + 1]):
+                draw_tris[slot, 0] = pieces[p, 0] + n_mesh_vertices
+                draw_tris[slot, 1] = pieces[p, 1] + n_mesh_vertices
+                draw_tris[slot, 2] = pieces[p, 2] + n_mesh_vertices
+                draw_face[slot] = f
+                draw_facing[slot] = facing[f]
+                slot += 1
+
+
+@njit(cache=True, parallel=True)
+def interpolate_extra(channels, triangles, extra_source, extra_weights, out):
+    """Per-vertex channels of the clipper's new vertices: out[e] = sum_i weights[e, i] * channels[tri[i]]."""
+    n_channels = channels.shape[1]
+    for e in prange(extra_source.shape[0]):
+        f = extra_source[e]
+        for ch in range(n_channels):
+            out[e, ch] = (extra_weights[e, 0] * channels[triangles[f, 0], ch]
+                          + extra_weights[e, 1] * channels[triangles[f, 1], ch]
+                          + extra_weights[e, 2] * channels[triangles[f, 2], ch])

@@ -1,0 +1,230 @@
+"""The edge walker: scanline rasterization of the draw list with incremental interpolation.
+
+One kernel serves every mode. It is generic over the number of interpolated channels C: 0 for
+depth only (none, flat), 3 for Gouraud's RGB intensities, 6 for Phong's normal and position.
+
+How a triangle is walked (the classic iterative method, made exact where exactness matters):
+
+- Vertices are snapped to a grid of 1/SUBPIXEL pixel (8 bits of sub-pixel precision, as OpenGL
+  implementations do) and kept as int64. The triangle is sorted by y; its long edge (top to bottom
+  vertex) and its two short edges are walked scanline by scanline with an exact integer DDA:
+  the first pixel whose centre lies right of the edge is carried as quotient and remainder and
+  stepped by whole rows, so edge positions never drift and never depend on how many rows came
+  before. Two triangles that share an edge compute the same integers for it.
+- Coverage follows the top-left fill rule through half-open intervals: scanline centres y_c in
+  [y_top, y_bottom), pixel centres x_c in [x_left(y_c), x_right(y_c)). A sample exactly on a shared
+  edge therefore belongs to exactly one of its triangles: no cracks, nothing drawn twice.
+- Interpolated quantities (depth z_ndc; for perspective-correct interpolation 1/w and channel/w;
+  else the channels themselves) are planes over the snapped screen triangle, in float64. At the
+  start of every span the value is evaluated directly from the plane equation (so no error is
+  carried from row to row), then stepped by its x-gradient pixel by pixel. After n steps the
+  accumulated rounding error is at most about n * 2**-53 * (|q| + n |dq/dx|), about 1e-12 of the
+  quantity's range for n = 8192 (tests/test_edgewalk.py measures it).
+- Depth test: strict less-than (a sample at equal depth keeps the triangle drawn first), and
+  samples beyond the far plane (z_ndc > 1) are not drawn.
+
+Rows are split into bands; each band is owned by one thread and walks the whole draw list in
+order, drawing only its own rows. The depth buffer never races and the image is bit-identical
+for any number of threads.
+"""
+import numpy as np
+from numba import njit, prange
+
+SUBPIXEL = 256           # fixed-point units per pixel
+HALF = SUBPIXEL // 2     # a pixel centre's offset within its pixel, in fixed-point units
+
+
+@njit(cache=True)
+def ceil_div(n, d):
+    """ceil(n / d) for int64 n and d > 0, exactly."""
+    return -((-n) // d)
+
+
+@njit(cache=True)
+def snap(coord_px):
+    """Screen coordinate in pixels to the fixed-point grid (SUBPIXEL units a pixel), halves up."""
+    return np.int64(np.floor(coord_px * SUBPIXEL + 0.5))
+
+
+@njit(cache=True)
+def _edge_start(xa, ya, xb, yb, row):
+    """Exact DDA state of edge a -> b (ya < yb, fixed point) at scanline `row`.
+
+    The edge's pixel bound at a scanline is ceil((x_edge(y_c) - HALF) / SUBPIXEL): the first pixel
+    whose centre lies on or right of the edge. Writing it as N / D with N, D integers, the state is
+    (q, r) with N = q * D - r, 0 <= r < D, and stepping one row adds SUBPIXEL * (xb - xa) to N.
+    Returns (q, r, q_step, r_step, D).
+    """
+    den = yb - ya
+    d = SUBPIXEL * den
+    dx = xb - xa
+    yc = row * SUBPIXEL + HALF
+    n = (xa - HALF) * den + (yc - ya) * dx
+    q = ceil_div(n, d)
+    r = q * d - n
+    step = SUBPIXEL * dx
+    q_step = step // d
+    r_step = step - q_step * d
+    return q, r, q_step, r_step, d
+
+
+@njit(cache=True)
+def _walk_rows(row_from, row_to, left_is_long,
+               lq, lr, lqs, lrs, ld, sq, sr, sqs, srs, sd,
+               t, width, fx0, fy0, n_q, use_w, n_channels, base, q0, dqdx, dqdy, cur,
+               depth, tri_id, gbuf, counters, band):
+    """Draw rows [row_from, row_to) between the long edge (l*) and a short edge (s*).
+
+    Returns the long and short edge states after the last row so the walk can continue.
+    """
+    for row in range(row_from, row_to):
+        if left_is_long:
+            i_left, i_right = lq, sq
+        else:
+            i_left, i_right = sq, lq
+        i0 = max(i_left, 0)
+        i1 = min(i_right, width)
+        if i0 < i1:
+            yc = row + 0.5
+            px = i0 + 0.5
+            # Direct evaluation at the span start; incremental steps along the span.
+            for q in range(n_q):
+                cur[q] = q0[q] + dqdx[q] * (px - fx0) + dqdy[q] * (yc - fy0)
+            counters[band, 0] += i1 - i0
+            for i in range(i0, i1):
+                z = cur[0]
+                if z < depth[row, i] and z <= 1.0:
+                    depth[row, i] = z
+                    tri_id[row, i] = t
+                    counters[band, 1] += 1
+                    if use_w:
+                        w = 1.0 / cur[1]
+                        for ch in range(n_channels):
+                            gbuf[row, i, ch] = cur[base + ch] * w
+                    else:
+                        for ch in range(n_channels):
+                            gbuf[row, i, ch] = cur[base + ch]
+                for q in range(n_q):
+                    cur[q] += dqdx[q]
+        # Step both edges one row down, exactly.
+        lq += lqs
+        lr -= lrs
+        if lr < 0:
+            lr += ld
+            lq += 1
+        sq += sqs
+        sr -= srs
+        if sr < 0:
+            sr += sd
+            sq += 1
+    return lq, lr, sq, sr
+
+
+@njit(cache=True)
+def _fetch(v, n_mesh, screen, extra_screen, col):
+    return screen[v, col] if v < n_mesh else extra_screen[v - n_mesh, col]
+
+
+@njit(cache=True, parallel=True)
+def rasterize(screen, extra_screen, channels, channels_back, extra_channels, extra_channels_back,
+              draw_tris, draw_facing, perspective, n_bands, depth, tri_id, gbuf, counters):
+    """Rasterize the draw list into the depth buffer, triangle-id buffer and channel buffer.
+
+    screen: (k, 4) float64 [x_screen, y_screen, z_ndc, 1/w] of the mesh vertices; extra_screen:
+    (e, 4) the same for the clipper's vertices (draw_tris index k + i means extra vertex i).
+    channels / channels_back: (k, C) float64 per-vertex values for front / back facing triangles
+    (the same array when the side does not matter); extra_channels(_back): (e, C).
+    draw_tris: (T, 3) int32; draw_facing: (T,) int8 (+1 front, -1 back).
+    perspective: interpolate perspective-correctly (else linearly in screen space).
+    depth: (H, W) float64, initialised to +inf; tri_id: (H, W) int32, initialised to -1, gets the
+    draw-list index of the visible triangle; gbuf: (H, W, C) float64, gets the interpolated channels
+    of the visible triangle. counters: (n_bands, 2) int64, zeroed: samples covered, samples that
+    passed the depth test.
+    """
+    height, width = depth.shape
+    n_channels = gbuf.shape[2]
+    n_mesh = screen.shape[0]
+    use_w = perspective and n_channels > 0
+    base = 2 if use_w else 1
+    n_q = base + n_channels
+    for band in prange(n_bands):
+        row_lo = band * height // n_bands
+        row_hi = (band + 1) * height // n_bands
+        xs = np.empty(3, np.int64)
+        ys = np.empty(3, np.int64)
+        order = np.empty(3, np.int64)
+        vals = np.empty((3, n_q))
+        q0 = np.empty(n_q)
+        dqdx = np.empty(n_q)
+        dqdy = np.empty(n_q)
+        cur = np.empty(n_q)
+        for t in range(draw_tris.shape[0]):
+            for c in range(3):
+                v = draw_tris[t, c]
+                xs[c] = snap(_fetch(v, n_mesh, screen, extra_screen, 0))
+                ys[c] = snap(_fetch(v, n_mesh, screen, extra_screen, 1))
+            # Sort the three corners by y (a tiny fixed network; ties keep their order).
+            order[0], order[1], order[2] = 0, 1, 2
+            if ys[order[1]] < ys[order[0]]:
+                order[0], order[1] = order[1], order[0]
+            if ys[order[2]] < ys[order[1]]:
+                order[1], order[2] = order[2], order[1]
+                if ys[order[1]] < ys[order[0]]:
+                    order[0], order[1] = order[1], order[0]
+            a, b, c = order[0], order[1], order[2]
+            x0, y0, x1, y1, x2, y2 = xs[a], ys[a], xs[b], ys[b], xs[c], ys[c]
+            row_top = max(ceil_div(y0 - HALF, SUBPIXEL), row_lo)
+            row_bottom = min(ceil_div(y2 - HALF, SUBPIXEL), row_hi)
+            if row_top >= row_bottom:
+                continue
+            area2 = (x1 - x0) * (y2 - y0) - (x2 - x0) * (y1 - y0)
+            if area2 == 0:
+                continue
+            # Middle vertex right of the long edge (area2 > 0 in y-down screen space): the long
+            # edge is the left one.
+            left_is_long = area2 > 0
+
+            # Plane set-up over the snapped triangle, relative to the top vertex, in pixels.
+            back = draw_facing[t] < 0
+            for c_idx in range(3):
+                v = draw_tris[t, order[c_idx]]
+                vals[c_idx, 0] = _fetch(v, n_mesh, screen, extra_screen, 2)
+                inv_w = _fetch(v, n_mesh, screen, extra_screen, 3) if use_w else 1.0
+                if use_w:
+                    vals[c_idx, 1] = inv_w
+                for ch in range(n_channels):
+                    if v < n_mesh:
+                        value = channels_back[v, ch] if back else channels[v, ch]
+                    else:
+                        value = extra_channels_back[v - n_mesh, ch] if back else extra_channels[v - n_mesh, ch]
+                    vals[c_idx, base + ch] = value * inv_w
+            fx0 = x0 / SUBPIXEL
+            fy0 = y0 / SUBPIXEL
+            ex1 = (x1 - x0) / SUBPIXEL
+            ey1 = (y1 - y0) / SUBPIXEL
+            ex2 = (x2 - x0) / SUBPIXEL
+            ey2 = (y2 - y0) / SUBPIXEL
+            inv_area = SUBPIXEL * SUBPIXEL / area2
+            for q in range(n_q):
+                d1 = vals[1, q] - vals[0, q]
+                d2 = vals[2, q] - vals[0, q]
+                q0[q] = vals[0, q]
+                dqdx[q] = (d1 * ey2 - d2 * ey1) * inv_area
+                dqdy[q] = (d2 * ex1 - d1 * ex2) * inv_area
+
+            row_mid = ceil_div(y1 - HALF, SUBPIXEL)
+            lq, lr, lqs, lrs, ld = _edge_start(x0, y0, x2, y2, row_top)
+            top_end = min(row_mid, row_bottom)
+            if row_top < top_end:
+                sq, sr, sqs, srs, sd = _edge_start(x0, y0, x1, y1, row_top)
+                lq, lr, sq, sr = _walk_rows(row_top, top_end, left_is_long,
+                                            lq, lr, lqs, lrs, ld, sq, sr, sqs, srs, sd,
+                                            t, width, fx0, fy0, n_q, use_w, n_channels, base,
+                                            q0, dqdx, dqdy, cur, depth, tri_id, gbuf, counters, band)
+            bottom_start = max(row_mid, row_top)
+            if bottom_start < row_bottom:
+                sq, sr, sqs, srs, sd = _edge_start(x1, y1, x2, y2, bottom_start)
+                _walk_rows(bottom_start, row_bottom, left_is_long,
+                           lq, lr, lqs, lrs, ld, sq, sr, sqs, srs, sd,
+                           t, width, fx0, fy0, n_q, use_w, n_channels, base,
+                           q0, dqdx, dqdy, cur, depth, tri_id, gbuf, counters, band)

@@ -1,0 +1,146 @@
+"""The illumination model of SPEC.md, one function for every mode.
+
+    I = ka * ambient * color
+      + sum over lights of  light.color * att * ( kd * max(N.L, 0) * color  +  ks * specular )
+
+with L towards the light, V = normalize(eye - P) (local viewer), Phong specular max(R.V, 0)^n with
+R = 2 (N.L) N - L, or Blinn-Phong max(N.H, 0)^n with H = normalize(L + V). A light adds nothing where
+N.L <= 0. All vectors are world space; N must be unit length and point to the side being lit (the
+caller flips it for a visible back face).
+
+`illuminate` is called per face (flat), per vertex (Gouraud) and per pixel (Phong). Its scene-wide
+inputs are packed once per frame by `pack_lighting` into two float64 arrays so that kernels never
+see Python objects.
+"""
+import math
+
+import numpy as np
+from numba import njit, prange
+
+# Layout of the `material` vector.
+M_EYE = 0            # 0..2  eye position, world space
+M_AMBIENT = 3        # 3..5  ka * ambient * color: the ambient term, already multiplied out
+M_DIFFUSE = 6        # 6..8  kd * color
+M_KS = 9             # ks
+M_SHININESS = 10     # Phong exponent n
+M_BLINN = 11         # 1.0 for Blinn-Phong, 0.0 for Phong reflection
+M_SIZE = 12
+
+# Layout of one row of the `lights` array (n_lights, L_SIZE).
+L_POINT = 0          # 1.0 for a point light, 0.0 for a directional one
+L_VEC = 1            # 1..3  directional: unit direction towards the light; point: position
+L_COLOR = 4          # 4..6  light colour
+L_ATTEN = 7          # 7..9  kc, kl, kq (point lights; 1, 0, 0 = no attenuation)
+L_SIZE = 10
+
+
+def pack_lighting(scene, eye):
+    """(material (M_SIZE,), lights (n, L_SIZE)) float64 arrays for the kernels, from a Scene."""
+    mat = scene.material
+    color = np.asarray(mat.color, dtype=np.float64)
+    material = np.zeros(M_SIZE)
+    material[M_EYE:M_EYE + 3] = eye
+    material[M_AMBIENT:M_AMBIENT + 3] = mat.ka * np.asarray(scene.ambient, dtype=np.float64) * color
+    material[M_DIFFUSE:M_DIFFUSE + 3] = mat.kd * color
+    material[M_KS] = mat.ks
+    material[M_SHININESS] = mat.shininess
+    material[M_BLINN] = 1.0 if scene.reflection == "blinn" else 0.0
+    lights = np.zeros((len(scene.lights), L_SIZE))
+    for row, light in zip(lights, scene.lights):
+        if light.type == "point":
+            row[L_POINT] = 1.0
+            row[L_VEC:L_VEC + 3] = light.position
+            row[L_ATTEN:L_ATTEN + 3] = light.attenuation if light.attenuation is not None else (1.0, 0.0, 0.0)
+        else:
+            direction = np.asarray(light.direction, dtype=np.float64)
+            row[L_VEC:L_VEC + 3] = direction / np.linalg.norm(direction)
+            row[L_ATTEN:L_ATTEN + 3] = (1.0, 0.0, 0.0)
+        row[L_COLOR:L_COLOR + 3] = light.color
+    return material, lights
+
+
+@njit(cache=True)
+def illuminate(px, py, pz, nx, ny, nz, material, lights):
+    """Intensity (r, g, b), unclamped, at world point P with unit world normal N."""
+    r = material[M_AMBIENT]
+    g = material[M_AMBIENT + 1]
+    b = material[M_AMBIENT + 2]
+    ks = material[M_KS]
+    shininess = material[M_SHININESS]
+    blinn = material[M_BLINN] != 0.0
+    # V is only needed for specular; computing it lazily keeps ks = 0 scenes cheap.
+    vx = vy = vz = 0.0
+    have_v = False
+    for k in range(lights.shape[0]):
+        if lights[k, L_POINT] != 0.0:
+            lx = lights[k, L_VEC] - px
+            ly = lights[k, L_VEC + 1] - py
+            lz = lights[k, L_VEC + 2] - pz
+            dist = math.sqrt(lx * lx + ly * ly + lz * lz)
+            if not dist > 0.0:
+                continue  # the light sits on the surface: no direction, so no contribution
+            lx /= dist
+            ly /= dist
+            lz /= dist
+            att = 1.0 / (lights[k, L_ATTEN] + lights[k, L_ATTEN + 1] * dist
+                         + lights[k, L_ATTEN + 2] * dist * dist)
+        else:
+            lx = lights[k, L_VEC]
+            ly = lights[k, L_VEC + 1]
+            lz = lights[k, L_VEC + 2]
+            att = 1.0
+        n_dot_l = nx * lx + ny * ly + nz * lz
+        if not n_dot_l > 0.0:
+            continue  # SPEC: no diffuse and no specular where N.L <= 0
+        spec = 0.0
+        if ks != 0.0:
+            if not have_v:
+                vx = material[M_EYE] - px
+                vy = material[M_EYE + 1] - py
+                vz = material[M_EYE + 2] - pz
+                vlen = math.sqrt(vx * vx + vy * vy + vz * vz)
+                if vlen > 0.0:
+                    vx /= vlen
+                    vy /= vlen
+                    vz /= vlen
+                have_v = True
+            if blinn:
+                hx = lx + vx
+                hy = ly + vy
+                hz = lz + vz
+                hlen = math.sqrt(hx * hx + hy * hy + hz * hz)
+                cos_spec = (nx * hx + ny * hy + nz * hz) / hlen if hlen > 0.0 else 0.0
+            else:
+                two_ndl = 2.0 * n_dot_l
+                cos_spec = (two_ndl * nx - lx) * vx + (two_ndl * ny - ly) * vy + (two_ndl * nz - lz) * vz
+            # max(cos, 0) ** n, with 0 ** 0 = 1 so that shininess 0 gives specular 1 (SPEC).
+            spec = ks * math.pow(max(cos_spec, 0.0), shininess)
+        cr = lights[k, L_COLOR] * att
+        cg = lights[k, L_COLOR + 1] * att
+        cb = lights[k, L_COLOR + 2] * att
+        r += cr * (material[M_DIFFUSE] * n_dot_l + spec)
+        g += cg * (material[M_DIFFUSE + 1] * n_dot_l + spec)
+        b += cb * (material[M_DIFFUSE + 2] * n_dot_l + spec)
+    return r, g, b
+
+
+@njit(cache=True, parallel=True)
+def illuminate_points(positions, normals, flip, material, lights, clamp, out):
+    """Light many points: out[i] = illuminate(positions[i], normals[i] * (-1 if flip else 1)).
+
+    positions, normals: (k, 3) float64 world space, normals unit length. flip: light the other side
+    (two-sided lighting of back faces). clamp: clamp each channel to [0, 1] (Gouraud's vertex
+    intensities, SPEC). out: (k, 3) float64, written.
+    """
+    sign = -1.0 if flip else 1.0
+    for i in prange(positions.shape[0]):
+        r, g, b = illuminate(positions[i, 0], positions[i, 1], positions[i, 2],
+                             sign * normals[i, 0], sign * normals[i, 1], sign * normals[i, 2],
+                             material, lights)
+        if clamp:
+            r = min(max(r, 0.0), 1.0)
+            g = min(max(g, 0.0), 1.0)
+            b = min(max(b, 0.0), 1.0)
+        out[i, 0] = r
+        out[i, 1] = g
+        out[i, 2] = b
