@@ -1,0 +1,613 @@
+"""Loading OBJ and PLY files into a :class:`Mesh`, with the fixes for what trimesh reads wrongly.
+
+The Mesh holds the geometry exactly as the file describes it: positions in world space, polygons
+fan-triangulated from their first vertex, (0,1,2), (0,2,3), ..., faces in file order (SPEC.md).
+
+How each format is read, and why:
+
+PLY goes through trimesh's PLY reader (``trimesh.exchange.ply.load_ply``, what ``trimesh.load``
+dispatches to). We take its decoded elements (``metadata["_ply_raw"]``) rather than the Trimesh it
+would build, because:
+
+- a file with only ``element tristrips`` (cow.ply) becomes an empty mesh (0 faces, and through
+  ``trimesh.load(force="mesh")`` even 0 vertices) without any warning: we decode the strips;
+- quads are split as (0,1,2), (2,3,0) and reordered (all first halves, then all second halves):
+  we fan-triangulate the face lists ourselves in file order;
+- a binary file whose faces have different sizes is read with the first face's size for every
+  face; when the byte count happens to match it would be silently wrong: we check every count.
+
+OBJ is parsed here (vectorized, no per-face Python loop), not by trimesh, because trimesh 5.2.4's
+OBJ reader cannot be repaired from its output:
+
+- quads are split (0,1,2), (2,3,0) and reordered; with mixed polygon sizes the order differs again;
+- ``usemtl`` chunks are grouped per material and emitted in reverse order;
+- negative (relative) indices are resolved against the END of the vertex list, not against the
+  vertices read so far (wrong as soon as several objects each use -1, -2, ...), and
+  ``maintain_order=True`` crashes on them (IndexError in unmerge_faces);
+- the index ``0`` (invalid in OBJ) is silently read as vertex 1; ``v`` lines written with a tab
+  (``v\\t1 2 3``) are skipped, which shifts every later index;
+- vertices are re-split and reordered by (v, vt, vn), so its indices cannot be mapped back to the
+  file's face lines.
+Since the face indices only mean something together with the count of ``v``/``vn`` lines before
+each face line, the ``v``/``vn`` lines are parsed by the same code as the ``f`` lines.
+Materials, textures (doorman.obj's missing PNGs, capsule.mtl's ``Tr``), ``vt``, groups and objects
+do not affect the geometry and are not read; objects and groups are concatenated in file order.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import os
+import re
+import warnings
+from functools import cached_property
+from pathlib import Path
+
+import numpy as np
+
+from polyshade.errors import MeshError
+
+SUPPORTED_EXTENSIONS = (".obj", ".ply")
+_MAX_INDEX = np.iinfo(np.int32).max
+
+
+# --------------------------------------------------------------------------------------------------
+# The Mesh
+
+
+class Mesh:
+    """A triangle mesh as a file describes it; immutable after construction (arrays are read-only).
+
+    path           str                    the source file, or "<arrays>"
+    vertices       (n,3) float64          world space, as the file gives them (seam-split duplicates allowed)
+    triangles      (m,3) int32            into vertices; polygons fan-triangulated from their first vertex,
+                                          faces in file order
+    file_normals   (n,3) float64 | None   per vertex as the file gives them (not normalised; NaN where an
+                                          OBJ corner had no vn); None when the file has none
+    vertex_colors  (n,3) float64 | None   linear [0,1]
+    position_ids   (n,) int32             vertices at exactly equal positions share an id (welding)
+    closed         bool                   after welding, ignoring degenerate triangles: every edge is used by
+                                          exactly two triangles, in opposite directions
+    signed_volume  float                  of the welded mesh (divergence theorem); negative = inside out
+    bounds         ((3,), (3,)) float64   min and max over the vertices used by triangles
+    """
+
+    def __init__(self, path, vertices, triangles, file_normals, vertex_colors):
+        # Use from_arrays or load_mesh: they validate; this only stores.
+        object.__setattr__(self, "path", path)
+        object.__setattr__(self, "vertices", vertices)
+        object.__setattr__(self, "triangles", triangles)
+        object.__setattr__(self, "file_normals", file_normals)
+        object.__setattr__(self, "vertex_colors", vertex_colors)
+        object.__setattr__(self, "_shading_cache", {})
+
+    def __setattr__(self, name, value):
+        raise AttributeError(f"Mesh is immutable (cannot set {name!r})")
+
+    def __repr__(self):
+        return f"Mesh({self.path!r}, {len(self.vertices)} vertices, {len(self.triangles)} triangles)"
+
+    @classmethod
+    def from_arrays(cls, vertices, triangles, file_normals=None, vertex_colors=None, path="<arrays>") -> "Mesh":
+        """Validate and wrap arrays (shapes as in the class docstring); raises MeshError naming ``path``."""
+        path = str(path)
+        vertices = _as_float_rows(vertices, "vertices", path)
+        n = len(vertices)
+        if not np.all(np.isfinite(vertices)):
+            bad = int(np.flatnonzero(~np.all(np.isfinite(vertices), axis=1))[0])
+            raise MeshError(f"{path}: vertex {bad + 1} has a NaN or infinite coordinate {vertices[bad].tolist()}")
+        try:
+            triangles = np.asarray(triangles)
+        except Exception as exc:
+            raise MeshError(f"{path}: triangles are not an array ({exc})") from None
+        if triangles.size == 0:
+            raise MeshError(f"{path}: the mesh has no faces")
+        if triangles.ndim != 2 or triangles.shape[1] != 3 or not np.issubdtype(triangles.dtype, np.integer):
+            raise MeshError(f"{path}: triangles must be an (m,3) integer array, got {triangles.dtype} {triangles.shape}")
+        out_of_range = (triangles < 0) | (triangles >= n)
+        if np.any(out_of_range):
+            face = int(np.flatnonzero(np.any(out_of_range, axis=1))[0])
+            raise MeshError(f"{path}: triangle {face + 1} refers to vertex index "
+                            f"{int(triangles[face][out_of_range[face]][0])}, but there are {n} vertices (0..{n - 1})")
+        if n > _MAX_INDEX:
+            raise MeshError(f"{path}: {n} vertices are more than int32 indices can address")
+        triangles = np.ascontiguousarray(triangles, dtype=np.int32)
+        if file_normals is not None:
+            file_normals = _as_float_rows(file_normals, "file normals", path, rows=n)
+        if vertex_colors is not None:
+            vertex_colors = _as_float_rows(vertex_colors, "vertex colours", path, rows=n)
+            if not np.all((vertex_colors >= 0.0) & (vertex_colors <= 1.0)):
+                raise MeshError(f"{path}: vertex colours must be linear RGB within [0, 1]")
+        for array in (vertices, triangles, file_normals, vertex_colors):
+            if array is not None:
+                array.setflags(write=False)
+        return cls(path, vertices, triangles, file_normals, vertex_colors)
+
+    # Derived properties: computed on first use (a renderer that only needs triangles pays nothing).
+
+    @cached_property
+    def position_ids(self) -> np.ndarray:
+        ids = weld_positions(self.vertices)
+        ids.setflags(write=False)
+        return ids
+
+    @cached_property
+    def closed(self) -> bool:
+        return is_closed(self.position_ids[self.triangles])
+
+    @cached_property
+    def signed_volume(self) -> float:
+        # About the bounding box centre: the same volume, without cancellation far from the origin.
+        centre = 0.5 * (self.bounds[0] + self.bounds[1])
+        p = self.vertices[self.triangles] - centre
+        return float(np.einsum("ij,ij->", p[:, 0], np.cross(p[:, 1], p[:, 2])) / 6.0)
+
+    @cached_property
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        used = self.vertices[np.unique(self.triangles)]
+        low, high = used.min(axis=0), used.max(axis=0)
+        low.setflags(write=False)
+        high.setflags(write=False)
+        return low, high
+
+    def shading(self, normals: str = "mean", crease_angle: float | None = None, orient_outward: bool = False):
+        """The ShadingMesh for these options (see polyshade.normals); computed once per argument tuple."""
+        from polyshade.normals import build_shading_mesh, validate_shading_options
+
+        key = validate_shading_options(self, normals, crease_angle, orient_outward)
+        cached = self._shading_cache.get(key)
+        if cached is None:
+            cached = build_shading_mesh(self, *key)
+            self._shading_cache[key] = cached
+        return cached
+
+
+def _as_float_rows(values, what, path, rows=None) -> np.ndarray:
+    try:
+        array = np.array(values, dtype=np.float64, order="C", copy=True)
+    except Exception as exc:
+        raise MeshError(f"{path}: {what} are not numbers ({exc})") from None
+    if array.ndim != 2 or array.shape[1] != 3 or (rows is not None and len(array) != rows):
+        expected = f"({rows},3)" if rows is not None else "(n,3)"
+        raise MeshError(f"{path}: {what} must be an {expected} array, got shape {array.shape}")
+    return array
+
+
+def weld_positions(vertices: np.ndarray) -> np.ndarray:
+    """(n,) int32 ids, equal exactly when the positions (n,3) float64 are exactly equal.
+
+    Compares bit patterns (after mapping -0.0 to 0.0, which compares equal); ids are numbered in
+    order of first appearance.
+    """
+    n = len(vertices)
+    if n == 0:
+        return np.zeros(0, dtype=np.int32)
+    bits = np.ascontiguousarray(vertices + 0.0).view(np.uint64)  # -0.0 + 0.0 == +0.0
+    order = np.lexsort((bits[:, 2], bits[:, 1], bits[:, 0]))
+    sorted_bits = bits[order]
+    new_run = np.ones(n, dtype=bool)
+    new_run[1:] = np.any(sorted_bits[1:] != sorted_bits[:-1], axis=1)
+    run_id = np.cumsum(new_run) - 1
+    # Renumber runs by their first vertex index so ids follow file order.
+    run_first = np.full(run_id[-1] + 1, n, dtype=np.int64)
+    np.minimum.at(run_first, run_id, order)
+    rank = np.empty_like(run_first)
+    rank[np.argsort(run_first, kind="stable")] = np.arange(len(run_first))
+    ids = np.empty(n, dtype=np.int32)
+    ids[order] = rank[run_id]
+    return ids
+
+
+def is_closed(welded_triangles: np.ndarray) -> bool:
+    """True when, ignoring degenerate triangles, every directed edge occurs once and so does its reverse.
+
+    welded_triangles (m,3) int: triangles in welded ids. A degenerate triangle has two equal ids.
+    """
+    t = np.asarray(welded_triangles, dtype=np.int64)
+    keep = (t[:, 0] != t[:, 1]) & (t[:, 1] != t[:, 2]) & (t[:, 0] != t[:, 2])
+    t = t[keep]
+    if len(t) == 0:
+        return False
+    a = t.reshape(-1)
+    b = t[:, [1, 2, 0]].reshape(-1)
+    base = int(a.max()) + 1
+    edges = np.sort(a * base + b)
+    if np.any(edges[1:] == edges[:-1]):  # an edge used twice in the same direction
+        return False
+    reverse = np.sort(b * base + a)
+    return bool(np.array_equal(edges, reverse))
+
+
+# --------------------------------------------------------------------------------------------------
+# Loading
+
+
+def load_mesh(path) -> Mesh:
+    """Read an OBJ or PLY file into a Mesh; any problem raises MeshError with one line naming the file."""
+    name = str(path)
+    extension = os.path.splitext(name)[1].lower()
+    if extension not in SUPPORTED_EXTENSIONS:
+        raise MeshError(f"{name}: unknown mesh format {extension or '(no extension)'!r}; "
+                        f"supported: {', '.join(SUPPORTED_EXTENSIONS)}")
+    file_path = Path(name)
+    if not file_path.exists():
+        raise MeshError(f"{name}: no such file")
+    if file_path.is_dir():
+        raise MeshError(f"{name}: is a directory, not a mesh file")
+    try:
+        data = file_path.read_bytes()
+    except OSError as exc:
+        raise MeshError(f"{name}: cannot be read ({exc.strerror or exc})") from None
+    if not data.strip():
+        raise MeshError(f"{name}: the file is empty")
+    if extension == ".obj":
+        arrays = read_obj(data, name)
+    else:
+        arrays = read_ply(data, name)
+    return Mesh.from_arrays(**arrays, path=name)
+
+
+# ---- shared helpers
+
+
+def fan_triangulate(indices: np.ndarray, counts: np.ndarray) -> np.ndarray:
+    """Fan-triangulate polygons from their first vertex, in order: (0,1,2), (0,2,3), ...
+
+    indices (sum(counts),) int: the polygons' vertices one after the other; counts (p,) int >= 3.
+    Returns (sum(counts - 2), 3) int64.
+    """
+    counts = np.asarray(counts, dtype=np.int64)
+    starts = np.zeros(len(counts), dtype=np.int64)
+    np.cumsum(counts[:-1], out=starts[1:])
+    per_polygon = counts - 2
+    polygon = np.repeat(np.arange(len(counts)), per_polygon)
+    # j = index of the triangle within its polygon
+    first_triangle = np.zeros(len(counts), dtype=np.int64)
+    np.cumsum(per_polygon[:-1], out=first_triangle[1:])
+    j = np.arange(len(polygon)) - first_triangle[polygon]
+    s = starts[polygon]
+    return np.stack([indices[s], indices[s + j + 1], indices[s + j + 2]], axis=1).astype(np.int64)
+
+
+def decode_tristrips(strip_indices: np.ndarray) -> np.ndarray:
+    """Triangles (t,3) int64 of PLY triangle strips given as one index stream with -1 restarts.
+
+    Triangle k of a strip s is (s[k], s[k+1], s[k+2]) for even k and (s[k+1], s[k], s[k+2]) for odd k,
+    so that all keep the first one's winding; k restarts after every -1. Zero-area triangles made by
+    repeated indices are kept, as OpenGL's GL_TRIANGLE_STRIP and VTK's strip decomposition keep
+    them: they cover no pixel, and the closed check and the normals ignore them.
+    """
+    s = np.asarray(strip_indices, dtype=np.int64).reshape(-1)
+    if len(s) < 3:
+        return np.zeros((0, 3), dtype=np.int64)
+    i = np.arange(len(s) - 2)
+    valid = (s[:-2] >= 0) & (s[1:-1] >= 0) & (s[2:] >= 0)
+    # k = position since the last restart: index minus (index after the latest -1 at or before it)
+    restart = np.where(s < 0, np.arange(len(s)) + 1, 0)
+    run_start = np.maximum.accumulate(restart)[:-2]
+    k = i - run_start
+    i, k = i[valid], k[valid]
+    odd = (k % 2) == 1
+    first = np.where(odd, s[i + 1], s[i])
+    second = np.where(odd, s[i], s[i + 1])
+    return np.stack([first, second, s[i + 2]], axis=1)
+
+
+@contextlib.contextmanager
+def _quiet_trimesh():
+    """Keep trimesh's log records and numpy's parser warnings away from the user during a load."""
+    logger = logging.getLogger("trimesh")
+    previous = logger.level
+    logger.setLevel(logging.CRITICAL + 1)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            yield
+    finally:
+        logger.setLevel(previous)
+
+
+# ---- OBJ
+
+# One regex pass over the file classifies the lines that carry geometry; everything else (vt, o,
+# g, s, usemtl, mtllib, comments, unknown keywords like the stray "$" in cow.obj) is skipped. The
+# payload stops at a '#' comment.
+_OBJ_GEOMETRY_LINE = re.compile(rb"^[ \t]*(v|vn|f)[ \t]+([^\n#]*)", re.MULTILINE)
+_RUNS_OF_BLANKS = re.compile(rb"[ \t\f\v]+")
+_BLANKS_AROUND_NEWLINE = re.compile(rb" ?\n ?")
+_EMPTY_INDEX_FIELD = re.compile(rb"/(?=[/ \n]|\Z)")
+
+
+def _join_lines(payloads) -> bytes:
+    """Join payloads one per line, with single spaces between the tokens and none at line ends."""
+    text = b"\n".join(payloads)
+    text = _RUNS_OF_BLANKS.sub(b" ", text)
+    text = _BLANKS_AROUND_NEWLINE.sub(b"\n", text)
+    return text.strip(b" ")
+
+
+def _tokens_per_line(text: bytes, n_lines: int) -> np.ndarray:
+    """Token count of each of the n_lines lines of a _join_lines text."""
+    if n_lines == 0:
+        return np.zeros(0, dtype=np.int64)
+    chars = np.frombuffer(text, dtype=np.uint8)
+    newline = np.flatnonzero(chars == ord("\n"))
+    line_end = np.append(newline, len(chars))
+    line_start = np.insert(newline + 1, 0, 0)
+    spaces = np.concatenate([[0], np.cumsum(chars == ord(" "))])
+    count = spaces[line_end] - spaces[line_start] + 1
+    count[line_end == line_start] = 0
+    return count
+
+
+def _parse_numbers(text: bytes, dtype, expected: int, what: str, path: str) -> np.ndarray:
+    """All whitespace-separated numbers of text; MeshError unless there are exactly ``expected``."""
+    with warnings.catch_warnings():
+        # numpy warns (DeprecationWarning) and returns a partial result at the first bad token
+        warnings.simplefilter("error")
+        try:
+            values = np.fromstring(text, dtype=dtype, sep=" ") if expected else np.zeros(0, dtype)
+        except (ValueError, DeprecationWarning):
+            values = None
+    if values is None or len(values) != expected:
+        raise MeshError(f"{path}: malformed {what}: not all values are numbers")
+    return values
+
+
+def read_obj(data: bytes, path: str) -> dict:
+    """Parse OBJ bytes into from_arrays keyword arguments (vertices, triangles, file_normals, vertex_colors)."""
+    data = data.replace(b"\r\n", b"\n").replace(b"\r", b"\n").replace(b"\\\n", b" ")
+    lines = _OBJ_GEOMETRY_LINE.findall(data)
+    if not lines:
+        raise MeshError(f"{path}: no vertices or faces found; is this an OBJ file?")
+    keywords, payloads = zip(*lines)
+    keywords = np.array(keywords)
+    payloads = np.array(payloads, dtype=object)
+    is_v, is_vn, is_f = keywords == b"v", keywords == b"vn", keywords == b"f"
+    if not is_f.any():
+        raise MeshError(f"{path}: the file has no faces (f lines)")
+
+    positions, colors = _obj_vertices(payloads[is_v], path)
+    normals = _obj_normals(payloads[is_vn], path)
+    # Relative indices count back from the v / vn lines read before each face line.
+    v_before = np.cumsum(is_v)[is_f]
+    vn_before = np.cumsum(is_vn)[is_f]
+    corner_v, corner_vn, counts = _obj_faces(payloads[is_f], path)
+    face_of_corner = np.repeat(np.arange(len(counts)), counts)
+
+    v_index = _resolve_obj_indices(corner_v, v_before[face_of_corner], len(positions), face_of_corner,
+                                   "vertex", path)
+    has_vn = corner_vn != 0
+    if not has_vn.any():
+        return dict(vertices=positions, triangles=fan_triangulate(v_index, counts),
+                    file_normals=None, vertex_colors=colors)
+
+    vn_index = np.full(len(corner_vn), -1, dtype=np.int64)
+    vn_index[has_vn] = _resolve_obj_indices(corner_vn[has_vn], vn_before[face_of_corner[has_vn]], len(normals),
+                                            face_of_corner[has_vn], "normal", path)
+    # One vertex per distinct (v, vn) pair, in order of first use: a position with several
+    # normals (a crease, a flat-shaded cube) is split, as the file intends.
+    key = v_index * (len(normals) + 1) + (vn_index + 1)
+    _, first_use, inverse = np.unique(key, return_index=True, return_inverse=True)
+    order = np.argsort(first_use, kind="stable")
+    rank = np.empty(len(order), dtype=np.int64)
+    rank[order] = np.arange(len(order))
+    corner_vertex = rank[inverse.reshape(-1)]
+    first_corner = first_use[order]
+    vertex_normals = np.full((len(order), 3), np.nan)
+    with_normal = vn_index[first_corner] >= 0
+    vertex_normals[with_normal] = normals[vn_index[first_corner][with_normal]]
+    return dict(vertices=positions[v_index[first_corner]],
+                triangles=fan_triangulate(corner_vertex, counts),
+                file_normals=vertex_normals,
+                vertex_colors=None if colors is None else colors[v_index[first_corner]])
+
+
+def _obj_vertices(payloads, path) -> tuple[np.ndarray, np.ndarray | None]:
+    """Positions (n,3) and colours (n,3) | None of the v lines: x y z [w] or x y z r g b [a]."""
+    if len(payloads) == 0:
+        raise MeshError(f"{path}: the file has faces but no vertices (v lines)")
+    text = _join_lines(payloads)
+    counts = _tokens_per_line(text, len(payloads))
+    values = _parse_numbers(text, np.float64, int(counts.sum()), "vertex (v) line", path)
+    bad = ~np.isin(counts, (3, 4, 6, 7))
+    if bad.any():
+        raise MeshError(f"{path}: vertex {int(np.flatnonzero(bad)[0]) + 1} has {int(counts[bad][0])} numbers; "
+                        f"expected x y z [w] or x y z r g b")
+    start = np.zeros(len(counts), dtype=np.int64)
+    np.cumsum(counts[:-1], out=start[1:])
+    positions = values[start[:, None] + np.arange(3)]
+    colors = None
+    if np.all(counts >= 6):
+        colors = values[start[:, None] + np.arange(3, 6)]
+        # Most writers use [0,1]; some write 0..255 (the format has no rule): take the range the
+        # values show rather than clamp the whole mesh to white.
+        if colors.size and colors.max() > 1.0 and colors.max() <= 255.0 and colors.min() >= 0.0:
+            colors = colors / 255.0
+        if not np.all(np.isfinite(colors) & (colors >= 0.0) & (colors <= 1.0)):
+            raise MeshError(f"{path}: vertex colours (v x y z r g b) are not within [0, 1] (or 0..255)")
+    return positions, colors
+
+
+def _obj_normals(payloads, path) -> np.ndarray:
+    """The vn lines as (k,3) float64 (not normalised)."""
+    if len(payloads) == 0:
+        return np.zeros((0, 3))
+    text = _join_lines(payloads)
+    counts = _tokens_per_line(text, len(payloads))
+    if np.any(counts != 3):
+        raise MeshError(f"{path}: normal (vn) {int(np.flatnonzero(counts != 3)[0]) + 1} does not have 3 numbers")
+    return _parse_numbers(text, np.float64, 3 * len(payloads), "normal (vn) line", path).reshape(-1, 3)
+
+
+def _obj_faces(payloads, path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Raw (1-based or negative, 0 = absent) v and vn index per corner, and corners per face."""
+    # Make empty fields explicit ("1//3" -> "1/0/3"): 0 is never a valid OBJ index, so it can
+    # stand for "absent" once every corner has its fields in place.
+    text = _EMPTY_INDEX_FIELD.sub(b"/0", _join_lines(payloads))
+    chars = np.frombuffer(text, dtype=np.uint8)
+    separator_mask = (chars == ord(" ")) | (chars == ord("/")) | (chars == ord("\n"))
+    separators = chars[separator_mask]
+    separator_at = np.flatnonzero(separator_mask)
+    # An empty reference (two separators in a row, or one at either end) cannot be read.
+    adjacent = np.flatnonzero(np.diff(separator_at) == 1)
+    if len(chars) == 0 or separator_mask[0] or separator_mask[-1] or len(adjacent):
+        where = separator_at[adjacent[0]] if len(adjacent) else 0
+        face = 1 + int(np.count_nonzero(chars[:where] == ord("\n")))
+        raise MeshError(f"{path}: malformed face (f line) near face {face}: an empty vertex reference")
+    n_tokens = len(separators) + 1
+    numbers = _parse_numbers(text.replace(b"/", b" "), np.int64, n_tokens, "face (f) line", path)
+    # What follows each token decides its role: '/' = the next token is the next field of the same
+    # corner, ' ' = the next token starts a corner, '\n' = the next token starts a face.
+    after = np.append(separators, ord("\n"))
+    starts_corner = np.ones(n_tokens, dtype=bool)
+    starts_corner[1:] = after[:-1] != ord("/")
+    starts_face = np.ones(n_tokens, dtype=bool)
+    starts_face[1:] = after[:-1] == ord("\n")
+    corner_token = np.flatnonzero(starts_corner)
+    fields = np.diff(np.append(corner_token, n_tokens))
+    if np.any(fields > 3):
+        raise MeshError(f"{path}: malformed face (f line): a vertex reference has more than v/vt/vn")
+    face_of_corner = np.cumsum(starts_face[corner_token]) - 1
+    counts = np.bincount(face_of_corner, minlength=len(payloads))
+    if np.any(counts < 3):
+        face = int(np.flatnonzero(counts < 3)[0])
+        raise MeshError(f"{path}: face {face + 1} (f line) has {int(counts[face])} vertices; a face needs at least 3")
+    corner_v = numbers[corner_token]
+    corner_vn = np.where(fields == 3, numbers[np.minimum(corner_token + 2, n_tokens - 1)], 0)
+    # "1/0" style vt-only references made a 0 in the vt field; that is fine, vt is not used.
+    if np.any(corner_v == 0):
+        face = int(face_of_corner[np.flatnonzero(corner_v == 0)[0]])
+        raise MeshError(f"{path}: face {face + 1} (f line) has vertex index 0 (OBJ indices start at 1)")
+    return corner_v, corner_vn, counts
+
+
+def _resolve_obj_indices(raw, defined_before, total, face_of_corner, what, path) -> np.ndarray:
+    """0-based indices from OBJ's 1-based (positive) or relative (negative) ones, range-checked."""
+    index = np.where(raw > 0, raw - 1, defined_before + raw)
+    bad = (index < 0) | (index >= total)
+    if np.any(bad):
+        corner = int(np.flatnonzero(bad)[0])
+        raise MeshError(f"{path}: face {int(face_of_corner[corner]) + 1} refers to {what} {int(raw[corner])}, "
+                        f"which does not exist ({int(defined_before[corner])} defined before that face, "
+                        f"{total} in the file)")
+    return index
+
+
+# ---- PLY
+
+
+def read_ply(data: bytes, path: str) -> dict:
+    """Parse PLY bytes (ascii, binary LE/BE) into from_arrays keyword arguments, via trimesh's reader."""
+    import io
+
+    from trimesh.exchange.ply import load_ply
+
+    if not data.startswith(b"ply"):
+        raise MeshError(f"{path}: not a PLY file (it does not start with 'ply')")
+    try:
+        with _quiet_trimesh():
+            loaded = load_ply(io.BytesIO(data))
+        elements = loaded["metadata"]["_ply_raw"]
+    except MeshError:
+        raise
+    except Exception as exc:
+        detail = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise MeshError(f"{path}: malformed or truncated PLY ({detail})") from None
+    for name, element in elements.items():
+        if element.get("length", 0) and element.get("data") is None:
+            raise MeshError(f"{path}: malformed or truncated PLY (element {name!r} could not be read)")
+
+    vertex = elements.get("vertex")
+    if vertex is None or not vertex["length"]:
+        raise MeshError(f"{path}: the file has no vertices")
+    positions = _ply_columns(vertex, ("x", "y", "z"), path)
+    if positions is None:
+        raise MeshError(f"{path}: the vertex element has no x y z properties")
+    n = vertex["length"]
+    if len(positions) != n:
+        raise MeshError(f"{path}: malformed or truncated PLY ({len(positions)} of {n} vertices read)")
+    normals = _ply_columns(vertex, ("nx", "ny", "nz"), path)
+    colors = _ply_colors(vertex, path)
+
+    # Faces and strips in the order of their elements in the file.
+    pieces = []
+    for name, element in elements.items():
+        if name == "face" and element["length"]:
+            indices, counts = _ply_face_lists(element, path)
+            if np.any(counts < 3):
+                face = int(np.flatnonzero(counts < 3)[0])
+                raise MeshError(f"{path}: face {face + 1} has {int(counts[face])} vertices; a face needs at least 3")
+            pieces.append(fan_triangulate(indices, counts))
+        elif name == "tristrips" and element["length"]:
+            indices, _ = _ply_face_lists(element, path)
+            pieces.append(decode_tristrips(indices))
+    triangles = np.concatenate(pieces) if pieces else np.zeros((0, 3), dtype=np.int64)
+    if len(triangles) == 0:
+        raise MeshError(f"{path}: the file has no faces (no face or tristrips element with polygons)")
+    return dict(vertices=positions, triangles=triangles, file_normals=normals, vertex_colors=colors)
+
+
+def _ply_property(element, name):
+    """One scalar property of a decoded element as a 1-D array, or None; handles both trimesh layouts.
+
+    trimesh gives binary elements as a structured array and ascii ones as a dict of (n,1) columns.
+    """
+    data = element["data"]
+    if isinstance(data, dict):
+        return None if name not in data else np.asarray(data[name]).reshape(-1)
+    if data.dtype.names and name in data.dtype.names:
+        return data[name]
+    return None
+
+
+def _ply_columns(element, names, path):
+    columns = [_ply_property(element, name) for name in names]
+    if any(c is None for c in columns):
+        return None
+    try:
+        return np.column_stack([np.asarray(c, dtype=np.float64) for c in columns])
+    except Exception:
+        raise MeshError(f"{path}: malformed PLY ({'/'.join(names)} could not be read)") from None
+
+
+def _ply_colors(vertex, path):
+    """Vertex colours (n,3) float64 in [0,1] from red green blue (or diffuse_*), or None."""
+    for names in (("red", "green", "blue"), ("diffuse_red", "diffuse_green", "diffuse_blue")):
+        if all(name in vertex["properties"] for name in names):
+            dtype = np.dtype(vertex["properties"][names[0]].split(",")[0])
+            colors = _ply_columns(vertex, names, path)
+            if colors is None:
+                return None
+            if np.issubdtype(dtype, np.integer):
+                colors = colors / float(np.iinfo(dtype).max)  # uchar 255 -> 1.0
+            if not np.all(np.isfinite(colors) & (colors >= 0.0) & (colors <= 1.0)):
+                raise MeshError(f"{path}: vertex colours are not within [0, 1]")
+            return colors
+    return None
+
+
+def _ply_face_lists(element, path) -> tuple[np.ndarray, np.ndarray]:
+    """(flat indices (sum counts,) int64, counts (p,) int64) of a face-like element's index list."""
+    names = [n for n in ("vertex_indices", "vertex_index") if n in element["properties"]]
+    if not names:
+        raise MeshError(f"{path}: the {element.get('name', 'face')} element has no vertex_indices list")
+    name = names[0]
+    data = element["data"]
+    if isinstance(data, dict):  # ascii
+        lists = data[name]
+        if lists.dtype == object:  # rows of different lengths
+            parts = [np.asarray(row, dtype=np.int64).reshape(-1) for row in lists]
+            counts = np.array([len(p) for p in parts], dtype=np.int64)
+            return np.concatenate(parts), counts
+        lists = np.asarray(lists, dtype=np.int64).reshape(len(lists), -1)
+        return lists.reshape(-1), np.full(len(lists), lists.shape[1], dtype=np.int64)
+    # binary: trimesh sized every list by the first one; check each row's own count agrees,
+    # otherwise the rows were read at the wrong offsets.
+    lists = data[name]["f1"].reshape(len(data), -1)
+    counts = data[name]["f0"].astype(np.int64)
+    if np.any(counts != lists.shape[1]):
+        raise MeshError(f"{path}: binary PLY with lists of different lengths ({int(counts.min())} to "
+                        f"{int(counts.max())} indices per face) cannot be read; convert it with triangles only")
+    return lists.astype(np.int64).reshape(-1), counts

@@ -1,0 +1,266 @@
+"""Face normals, vertex normals (mean / area / angle / file), crease angle, and the ShadingMesh.
+
+SPEC.md "Normals" is the contract. Everything here is in world space. Terms:
+
+- corner: corner ``k`` of triangle ``f``, numbered ``3 * f + k`` (so ``triangles.reshape(-1)`` lists
+  the vertex of every corner);
+- welded vertex: ``Mesh.position_ids`` - vertices at exactly the same position are one vertex;
+- shading vertex: one per distinct (welded vertex, normal) pair that some corner uses; this is what
+  the renderer interpolates over.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from polyshade.errors import MeshError, SceneError
+from polyshade.kernels.normals import assign_shading_vertices, crease_corner_sums
+
+NORMAL_MODES = ("mean", "area", "angle", "file")
+
+# A sum of face normals shorter than this fraction of the sum of its weights has (nearly) cancelled
+# out; its direction is noise, so the corner falls back to its face normal (SPEC: never NaN).
+RELATIVE_CANCELLATION = 1e-12
+# A file normal shorter than this cannot be normalised meaningfully (file normals are unit-ish).
+MIN_FILE_NORMAL_LENGTH = 1e-12
+# Last resort for a corner of a zero-area face whose vertex sum also failed: such a face covers no
+# pixel, but ShadingMesh.normals must still be unit length.
+ARBITRARY_UNIT_NORMAL = np.array([0.0, 0.0, 1.0])
+
+
+@dataclass(frozen=True)
+class ShadingMesh:
+    """What the renderer consumes; every array is C-contiguous and read-only.
+
+    positions    (k,3) float64  world space, one row per shading vertex
+    normals      (k,3) float64  unit length, world space, out of the front side; never NaN
+    triangles    (m,3) int32    into positions, same order as Mesh.triangles (reversed as
+                                (v0, v2, v1) when the mesh was oriented outward)
+    face_normals (m,3) float64  unit normalize(cross(v1-v0, v2-v0)); exactly [0,0,0] when zero-area
+    colors       (k,3) float64 | None  linear [0,1] per shading vertex, from Mesh.vertex_colors
+    """
+
+    positions: np.ndarray
+    normals: np.ndarray
+    triangles: np.ndarray
+    face_normals: np.ndarray
+    colors: np.ndarray | None
+
+
+def face_normals_and_cross(vertices: np.ndarray, triangles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Unit face normals (m,3) float64 ([0,0,0] for zero-area faces) and the raw cross products (m,3).
+
+    vertices (n,3) float64 world space, triangles (m,3) int into vertices. The cross product is
+    cross(v1 - v0, v2 - v0), twice the area-weighted normal.
+    """
+    v0 = vertices[triangles[:, 0]]
+    cross = np.cross(vertices[triangles[:, 1]] - v0, vertices[triangles[:, 2]] - v0)
+    unit, _ = _normalize_rows(cross, 0.0)
+    return unit, cross
+
+
+def corner_angles(vertices: np.ndarray, triangles: np.ndarray) -> np.ndarray:
+    """The interior angle (radians) at every corner, (m,3) float64; 0 at a zero-length edge.
+
+    atan2(|a x b|, a . b) stays accurate for angles near 0 and pi, where acos of the dot is not.
+    """
+    p = vertices[triangles]  # (m,3 corners,3 xyz)
+    angles = np.empty(triangles.shape, dtype=np.float64)
+    for k in range(3):  # three corners, not a loop over faces
+        a = p[:, (k + 1) % 3] - p[:, k]
+        b = p[:, (k + 2) % 3] - p[:, k]
+        cross = np.cross(a, b)
+        angles[:, k] = np.arctan2(np.sqrt(np.einsum("ij,ij->i", cross, cross)), np.einsum("ij,ij->i", a, b))
+    return angles
+
+
+def _normalize_rows(vectors: np.ndarray, min_length) -> tuple[np.ndarray, np.ndarray]:
+    """Rows divided by their length, and a mask of the rows longer than min_length (others left 0)."""
+    length = np.sqrt(np.einsum("ij,ij->i", vectors, vectors))
+    ok = np.isfinite(length) & (length > min_length) & (length > 0.0)
+    unit = np.zeros_like(vectors)
+    np.divide(vectors, length[:, None], out=unit, where=ok[:, None])
+    return unit, ok
+
+
+def _corner_groups(corner_welded: np.ndarray, n_welded: int) -> tuple[np.ndarray, np.ndarray]:
+    """CSR grouping of corners by welded vertex: (group_start (w+1,) int64, group_corners (c,) int64)."""
+    group_corners = np.argsort(corner_welded, kind="stable").astype(np.int64)
+    counts = np.bincount(corner_welded, minlength=n_welded)
+    group_start = np.zeros(n_welded + 1, dtype=np.int64)
+    np.cumsum(counts, out=group_start[1:])
+    return group_start, group_corners
+
+
+def _corner_weights(mode: str, vertices, triangles, cross, face_unit) -> np.ndarray:
+    """Weight (c,) float64 of each corner's face in its vertex normal; 0 for zero-area faces."""
+    m = len(triangles)
+    nondegenerate = np.any(face_unit != 0.0, axis=1)
+    if mode == "mean":
+        weight = np.repeat(nondegenerate.astype(np.float64), 3)
+    elif mode == "area":
+        area = 0.5 * np.sqrt(np.einsum("ij,ij->i", cross, cross))
+        weight = np.repeat(np.where(nondegenerate, area, 0.0), 3)
+    else:  # angle
+        weight = np.where(nondegenerate[:, None], corner_angles(vertices, triangles), 0.0).reshape(-1)
+    assert weight.shape == (3 * m,)
+    return weight
+
+
+def _averaged_corner_normals(mode, vertices, triangles, corner_welded, n_welded, face_unit, cross,
+                             crease_angle, groups):
+    """Unit normal (c,3) per corner from the weighted face normals around its welded vertex.
+
+    Corners whose sum cancels (or that only touch zero-area faces) get their face normal, and
+    failing that ARBITRARY_UNIT_NORMAL.
+    """
+    weight = _corner_weights(mode, vertices, triangles, cross, face_unit)
+    contrib = np.repeat(face_unit, 3, axis=0) * weight[:, None]  # (c,3)
+    if crease_angle is None:
+        # Every face at the vertex: one sum per welded vertex, shared by its corners.
+        sums = np.stack([np.bincount(corner_welded, weights=contrib[:, j], minlength=n_welded)
+                         for j in range(3)], axis=1)
+        weight_sums = np.bincount(corner_welded, weights=weight, minlength=n_welded)
+        sums = sums[corner_welded]
+        weight_sums = weight_sums[corner_welded]
+    else:
+        cos_limit = math.cos(math.radians(crease_angle))
+        # Tolerance so that faces exactly at the crease angle (e.g. coplanar ones at 0) stay in.
+        cos_limit -= 1e-12
+        sums, weight_sums = crease_corner_sums(groups[0], groups[1], face_unit,
+                                               np.ascontiguousarray(contrib), weight, cos_limit)
+    normals, ok = _normalize_rows(sums, RELATIVE_CANCELLATION * weight_sums)
+    return _fall_back_to_face_normals(normals, ok, face_unit)
+
+
+def _fall_back_to_face_normals(normals: np.ndarray, ok: np.ndarray, face_unit: np.ndarray) -> np.ndarray:
+    """Replace the corner normals not marked ok by their face normal (or ARBITRARY_UNIT_NORMAL)."""
+    bad = np.flatnonzero(~ok)
+    if len(bad):
+        replacement = face_unit[bad // 3]
+        zero = ~np.any(replacement != 0.0, axis=1)
+        replacement[zero] = ARBITRARY_UNIT_NORMAL
+        normals[bad] = replacement
+    return normals
+
+
+def _file_corner_normals(mesh, triangles, face_unit, reversed_faces: bool) -> np.ndarray:
+    """Unit normal (c,3) per corner from the file's per-vertex normals, face normal where unusable.
+
+    When orient_outward reversed the faces, file normals that (mostly) agreed with the file's
+    inside-out winding are negated with it (horse.ply: winding and normals both point inward),
+    so that they keep pointing out of the front side.
+    """
+    unit, ok = _normalize_rows(np.asarray(mesh.file_normals, dtype=np.float64), MIN_FILE_NORMAL_LENGTH)
+    corner_vertex = triangles.reshape(-1)
+    corner_normals = unit[corner_vertex]
+    if reversed_faces:
+        agreement = np.einsum("ij,ij->", corner_normals, np.repeat(face_unit, 3, axis=0))
+        if agreement < 0.0:
+            corner_normals = -corner_normals
+    return _fall_back_to_face_normals(corner_normals, ok[corner_vertex], face_unit)
+
+
+def _readonly(array: np.ndarray) -> np.ndarray:
+    array = np.ascontiguousarray(array)
+    array.setflags(write=False)
+    return array
+
+
+def validate_shading_options(mesh, normals, crease_angle, orient_outward) -> tuple:
+    """The normalised cache key (normals, crease_angle float | None, orient_outward bool), or raise."""
+    if normals not in NORMAL_MODES:
+        raise SceneError(f"normals: {normals!r} is not one of {', '.join(NORMAL_MODES)}")
+    if normals == "file" and mesh.file_normals is None:
+        raise MeshError(f"{mesh.path}: normals = 'file', but the file has no vertex normals "
+                        f"(OBJ vn / PLY nx ny nz); use mean, area or angle")
+    if crease_angle is not None:
+        try:
+            crease_angle = float(crease_angle)
+        except (TypeError, ValueError):
+            raise SceneError(f"crease_angle: {crease_angle!r} is not a number of degrees") from None
+        if not (0.0 <= crease_angle <= 180.0):
+            raise SceneError(f"crease_angle: {crease_angle} is not within 0..180 degrees")
+    if normals == "file":
+        crease_angle = None  # the file decides where its normals are split
+    return normals, crease_angle, bool(orient_outward)
+
+
+def build_shading_mesh(mesh, normals: str = "mean", crease_angle: float | None = None,
+                       orient_outward: bool = False) -> ShadingMesh:
+    """Build the renderer's view of ``mesh``: shading vertices with unit normals, see ShadingMesh.
+
+    normals: "mean" | "area" | "angle" | "file" (SPEC "Normals"); crease_angle: degrees or None;
+    orient_outward: reverse every face of a closed mesh with negative signed volume.
+    """
+    normals, crease_angle, orient_outward = validate_shading_options(mesh, normals, crease_angle,
+                                                                     orient_outward)
+    vertices = mesh.vertices
+    triangles = mesh.triangles
+    reversed_faces = bool(orient_outward and mesh.closed and mesh.signed_volume < 0.0)
+    if reversed_faces:
+        triangles = np.ascontiguousarray(triangles[:, [0, 2, 1]])
+
+    face_unit, cross = face_normals_and_cross(vertices, triangles)
+    corner_file_vertex = triangles.reshape(-1)
+    corner_welded = mesh.position_ids[corner_file_vertex]
+    n_welded = int(mesh.position_ids.max()) + 1 if len(mesh.position_ids) else 0
+
+    if normals != "file" and crease_angle is None:
+        fast = _shared_vertex_normals(normals, vertices, triangles, corner_welded, n_welded, face_unit, cross)
+        if fast is not None:
+            return _shading_mesh(mesh, vertices, fast[0], fast[1], corner_file_vertex, fast[2], face_unit)
+
+    groups = _corner_groups(corner_welded, n_welded)
+    if normals == "file":
+        corner_normals = _file_corner_normals(mesh, triangles, face_unit, reversed_faces)
+    else:
+        corner_normals = _averaged_corner_normals(normals, vertices, triangles, corner_welded, n_welded,
+                                                  face_unit, cross, crease_angle, groups)
+
+    corner_vertex, first_corner = assign_shading_vertices(groups[0], groups[1],
+                                                          np.ascontiguousarray(corner_normals))
+    return _shading_mesh(mesh, vertices, corner_vertex, corner_normals[first_corner],
+                         corner_file_vertex, corner_file_vertex[first_corner], face_unit)
+
+
+def _shading_mesh(mesh, vertices, corner_vertex, vertex_normals, corner_file_vertex, first_file_vertex,
+                  face_unit) -> ShadingMesh:
+    colors = None
+    if mesh.vertex_colors is not None:
+        colors = _readonly(mesh.vertex_colors[first_file_vertex])
+    return ShadingMesh(
+        positions=_readonly(vertices[first_file_vertex]),
+        normals=_readonly(vertex_normals),
+        triangles=_readonly(corner_vertex.reshape(-1, 3).astype(np.int32, copy=False)),
+        face_normals=_readonly(face_unit),
+        colors=colors,
+    )
+
+
+def _shared_vertex_normals(mode, vertices, triangles, corner_welded, n_welded, face_unit, cross):
+    """Fast path without crease angle: one normal per welded vertex, if none needs a fallback.
+
+    Returns (corner_vertex (c,) int32, normals (k,3), first_file_vertex (k,)) with one shading
+    vertex per used welded vertex, or None when some vertex sum cancelled (then the per-corner
+    path splits those vertices).
+    """
+    weight = _corner_weights(mode, vertices, triangles, cross, face_unit)
+    contrib = np.repeat(face_unit, 3, axis=0) * weight[:, None]
+    sums = np.stack([np.bincount(corner_welded, weights=contrib[:, j], minlength=n_welded)
+                     for j in range(3)], axis=1)
+    weight_sums = np.bincount(corner_welded, weights=weight, minlength=n_welded)
+    used = np.bincount(corner_welded, minlength=n_welded) > 0
+    normals, ok = _normalize_rows(sums, RELATIVE_CANCELLATION * weight_sums)
+    if not np.all(ok[used]):
+        return None
+    # Number the used welded vertices in order; each remembers its first corner's file vertex.
+    compact = np.cumsum(used) - 1
+    first_corner = np.empty(n_welded, dtype=np.int64)
+    corners = np.arange(len(corner_welded))
+    first_corner[corner_welded[::-1]] = corners[::-1]  # the last write wins: the first corner
+    first_file_vertex = triangles.reshape(-1)[first_corner[used]]
+    return compact[corner_welded].astype(np.int32), normals[used], first_file_vertex
