@@ -1,0 +1,134 @@
+"""The illumination function against values computed by hand from SPEC.md's formula."""
+import math
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from polyshade.kernels.lighting import illuminate, illuminate_points, pack_lighting
+
+COLOR = (0.9, 0.5, 0.2)
+
+
+def _scene(lights, reflection="phong", ka=0.2, kd=0.7, ks=0.5, shininess=32.0, ambient=(1.0, 1.0, 1.0)):
+    material = SimpleNamespace(color=COLOR, ka=ka, kd=kd, ks=ks, shininess=shininess)
+    return SimpleNamespace(material=material, ambient=ambient, reflection=reflection, lights=lights)
+
+
+def _directional(direction, color=(1.0, 1.0, 1.0)):
+    return SimpleNamespace(type="directional", direction=direction, position=None, color=color, attenuation=None)
+
+
+def _point(position, color=(1.0, 1.0, 1.0), attenuation=None):
+    return SimpleNamespace(type="point", direction=None, position=position, color=color, attenuation=attenuation)
+
+
+def _light(scene, eye, p, n):
+    material, lights = pack_lighting(scene, np.asarray(eye, dtype=np.float64))
+    return np.array(illuminate(*p, *n, material, lights))
+
+
+def test_ambient_only_when_the_light_is_behind():
+    scene = _scene([_directional((0.0, 0.0, -1.0))])
+    got = _light(scene, (0, 0, 5), (0, 0, 0), (0, 0, 1))
+    assert np.allclose(got, 0.2 * np.array(COLOR), atol=1e-15)
+
+
+def test_n_dot_l_exactly_zero_adds_nothing():
+    scene = _scene([_directional((1.0, 0.0, 0.0))])
+    got = _light(scene, (0, 0, 5), (0, 0, 0), (0, 0, 1))
+    assert np.allclose(got, 0.2 * np.array(COLOR), atol=1e-15)
+
+
+def test_diffuse_term():
+    # L at 60 degrees from N: N.L = 0.5. No specular (ks = 0).
+    scene = _scene([_directional((math.sqrt(3) / 2, 0.0, 0.5))], ks=0.0)
+    got = _light(scene, (0, 0, 5), (0, 0, 0), (0, 0, 1))
+    expected = 0.2 * np.array(COLOR) + 0.7 * 0.5 * np.array(COLOR)
+    assert np.allclose(got, expected, atol=1e-14)
+
+
+def test_phong_specular_mirror_direction():
+    # L = V = N: R = 2(N.L)N - L = N, R.V = 1, so specular = ks exactly.
+    scene = _scene([_directional((0.0, 0.0, 1.0))])
+    got = _light(scene, (0, 0, 5), (0, 0, 0), (0, 0, 1))
+    expected = 0.2 * np.array(COLOR) + 0.7 * np.array(COLOR) + 0.5
+    assert np.allclose(got, expected, atol=1e-14)
+
+
+def test_phong_and_blinn_differ_as_the_formulas_say():
+    # L at 45 degrees in the xz-plane, viewer straight above: N.L = cos 45.
+    l = (math.sqrt(0.5), 0.0, math.sqrt(0.5))
+    n_dot_l = math.sqrt(0.5)
+    r = (2 * n_dot_l * 0 - l[0], 0.0, 2 * n_dot_l * 1 - l[2])   # R = 2(N.L)N - L
+    r_dot_v = r[2]                                              # V = +z
+    h = np.array(l) + np.array([0, 0, 1.0])
+    n_dot_h = h[2] / np.linalg.norm(h)
+    base = 0.2 * np.array(COLOR) + 0.7 * n_dot_l * np.array(COLOR)
+    phong = _light(_scene([_directional(l)], shininess=8), (0, 0, 5), (0, 0, 0), (0, 0, 1))
+    blinn = _light(_scene([_directional(l)], reflection="blinn", shininess=8), (0, 0, 5), (0, 0, 0), (0, 0, 1))
+    assert np.allclose(phong, base + 0.5 * max(r_dot_v, 0) ** 8, atol=1e-14)
+    assert np.allclose(blinn, base + 0.5 * n_dot_h ** 8, atol=1e-14)
+    assert not np.allclose(phong, blinn)
+
+
+def test_local_viewer():
+    # The same point and light seen from two eyes gives different highlights (V depends on P and eye).
+    scene = _scene([_directional((0.0, 0.0, 1.0))])
+    a = _light(scene, (0, 0, 5), (0, 0, 0), (0, 0, 1))
+    b = _light(scene, (3, 0, 4), (0, 0, 0), (0, 0, 1))
+    v = np.array([3, 0, 4]) / 5.0
+    expected_b = 0.2 * np.array(COLOR) + 0.7 * np.array(COLOR) + 0.5 * v[2] ** 32   # R = N, R.V = 0.8
+    assert np.allclose(b, expected_b, atol=1e-14) and not np.allclose(a, b)
+
+
+def test_point_light_direction_and_attenuation():
+    # Light 2 units straight above P: L = N, d = 2, attenuation 1 / (1 + 0.5 d + 0.25 d^2) = 1 / 3.
+    scene = _scene([_point((0.0, 0.0, 2.0), color=(1.0, 0.5, 0.25), attenuation=(1.0, 0.5, 0.25))], ks=0.0)
+    got = _light(scene, (0, 0, 5), (0, 0, 0), (0, 0, 1))
+    expected = 0.2 * np.array(COLOR) + np.array([1.0, 0.5, 0.25]) / 3.0 * 0.7 * np.array(COLOR)
+    assert np.allclose(got, expected, atol=1e-14)
+
+
+def test_point_light_without_attenuation_by_default():
+    scene = _scene([_point((0.0, 0.0, 100.0))], ks=0.0)
+    got = _light(scene, (0, 0, 5), (0, 0, 0), (0, 0, 1))
+    assert np.allclose(got, 0.9 * np.array(COLOR), atol=1e-14)
+
+
+def test_light_on_the_surface_adds_nothing_and_no_nan():
+    scene = _scene([_point((1.0, 2.0, 3.0))])
+    got = _light(scene, (0, 0, 5), (1.0, 2.0, 3.0), (0, 0, 1))
+    assert np.allclose(got, 0.2 * np.array(COLOR)) and np.isfinite(got).all()
+
+
+def test_shininess_zero_gives_specular_one_where_lit():
+    # R.V < 0 here, yet max(R.V, 0)^0 = 1 (SPEC: specular = 1 wherever N.L > 0).
+    l = (math.sqrt(0.5), 0.0, math.sqrt(0.5))
+    scene = _scene([_directional(l)], shininess=0.0)
+    got = _light(scene, (-5, 0, 0.01), (0, 0, 0), (0, 0, 1))
+    expected = 0.2 * np.array(COLOR) + 0.7 * math.sqrt(0.5) * np.array(COLOR) + 0.5
+    assert np.allclose(got, expected, atol=1e-12)
+
+
+def test_several_lights_add_up():
+    one = _scene([_directional((0.0, 0.0, 1.0))], ka=0.0)
+    two = _scene([_directional((0.0, 0.0, 1.0)), _directional((0.0, 0.0, 1.0), color=(0.5, 0.5, 0.5))], ka=0.0)
+    a = _light(one, (0, 0, 5), (0, 0, 0), (0, 0, 1))
+    b = _light(two, (0, 0, 5), (0, 0, 0), (0, 0, 1))
+    assert np.allclose(b, 1.5 * a, atol=1e-14)
+
+
+@pytest.mark.parametrize("clamp", [True, False])
+def test_illuminate_points_flip_and_clamp(clamp):
+    scene = _scene([_directional((0.0, 0.0, 1.0))], ka=0.5, kd=1.0, ks=1.0)
+    material, lights = pack_lighting(scene, np.array([0.0, 0.0, 5.0]))
+    positions = np.zeros((2, 3))
+    normals = np.array([[0.0, 0.0, 1.0], [0.0, 0.0, -1.0]])
+    out = np.empty((2, 3))
+    illuminate_points(positions, normals, False, material, lights, clamp, out)
+    lit = 0.5 * np.array(COLOR) + np.array(COLOR) + 1.0
+    assert np.allclose(out[0], np.minimum(lit, 1.0) if clamp else lit)
+    assert np.allclose(out[1], 0.5 * np.array(COLOR))
+    illuminate_points(positions, normals, True, material, lights, clamp, out)   # two-sided: the other side
+    assert np.allclose(out[1], np.minimum(lit, 1.0) if clamp else lit)
