@@ -1,0 +1,158 @@
+"""Near-plane and guard-band clipping, checked against an exact ray-cast of the triangle."""
+import numpy as np
+import pytest
+
+from polyshade.camera import pixel_rays, view_projection
+from polyshade.kernels.lighting import illuminate_points, pack_lighting
+from polyshade.mesh import Mesh
+from polyshade.pipeline import render_frame
+from polyshade.primitives import icosphere
+from polyshade.scene import load_scene, resolve_camera
+
+W, H = 160, 120
+
+
+def _scene(mode="none", perspective_correct=True, eye=(0.0, 0.0, 0.0), target=(0.0, 0.0, -1.0), near=0.5, **extra):
+    return load_scene({"mode": mode, "width": W, "height": H, "cull": "none",
+                       "perspective_correct": perspective_correct,
+                       "camera": {"eye": list(eye), "target": list(target), "near": near, "far": 100.0}, **extra})
+
+
+def _raycast_triangle(tri, scene):
+    """Exact coverage and z_ndc of one world-space triangle: pixel-centre rays hitting it beyond near."""
+    camera = resolve_camera(scene.camera, tri.min(axis=0), tri.max(axis=0))
+    dirs = pixel_rays(camera, W, H)
+    eye = np.asarray(camera.eye)
+    v0, v1, v2 = tri
+    e1, e2 = v1 - v0, v2 - v0
+    p = np.cross(dirs, e2)
+    det = p @ e1
+    inv = 1.0 / det
+    s = eye - v0
+    u = (p @ s) * inv
+    q = np.cross(s, e1)
+    v = (dirs @ q) * inv
+    t = (q @ e2) * inv
+    hit_world = eye + dirs * t[..., None]
+    forward = np.asarray(camera.target) - eye
+    forward /= np.linalg.norm(forward)
+    depth_eye = (hit_world - eye) @ forward
+    inside = (u >= 0) & (v >= 0) & (u + v <= 1) & (t > 0)
+    covered = inside & (depth_eye >= camera.near) & (depth_eye <= camera.far)
+    vp = view_projection(camera, W, H)
+    clip = hit_world @ vp[:, :3].T + vp[:, 3]
+    z_ndc = clip[..., 2] / clip[..., 3]
+    return covered, z_ndc
+
+
+def _snap_tolerance(values):
+    """Allowed deviation from the exact surface: the vertices are snapped to 1/256 pixel (as OpenGL
+    implementations do) and interpolation runs over the snapped triangle, so a value may differ by
+    its change across a few snap steps. values: (H, W) or (H, W, C) exact values at pixel centres."""
+    gy, gx = np.gradient(values, axis=(0, 1))
+    return (np.abs(gx) + np.abs(gy)) * (4.0 / 256.0) + 1e-9
+
+
+def _boundary(mask):
+    """Pixels within one pixel of the mask's boundary (where sub-pixel snapping may differ)."""
+    grown = mask.copy()
+    shrunk = mask.copy()
+    for axis in (0, 1):
+        for shift in (-1, 1):
+            rolled = np.roll(mask, shift, axis=axis)
+            grown |= rolled
+            shrunk &= rolled
+    return grown & ~shrunk
+
+
+TRIANGLES = {
+    # one vertex behind the eye, two in front
+    "one_behind": np.array([[-2.0, -1.0, -3.0], [2.0, -1.2, -3.0], [0.3, 1.0, 4.0]]),
+    # two vertices behind the eye: the visible part is a small triangle
+    "two_behind": np.array([[-1.0, -0.3, 2.0], [1.0, -0.2, 2.0], [0.0, 0.0, -2.0]]),
+    # a floor seen at a grazing angle that reaches behind the camera
+    "grazing_floor": np.array([[-30.0, -0.05, 30.0], [30.0, -0.05, 30.0], [0.0, -0.05, -60.0]]),
+    # far larger than the view: exercises the guard band (screen coordinates ~1e7 px)
+    "huge": np.array([[-1e6, -1e6, -5.0], [1e6, -1e6, -5.0], [0.0, 1e6, -5.0]]),
+}
+
+
+@pytest.mark.parametrize("name", sorted(TRIANGLES))
+def test_clipped_triangle_renders_what_the_exact_triangle_shows(name):
+    tri = TRIANGLES[name]
+    mesh = Mesh.from_arrays(tri, np.array([[0, 1, 2]]))
+    scene = _scene()
+    frame = render_frame(mesh, scene)
+    expected, z_ndc = _raycast_triangle(tri, scene)
+    assert expected.sum() > 50, "the test triangle should be visible"
+    mismatch = frame.coverage ^ expected
+    assert not (mismatch & ~_boundary(expected)).any(), f"{mismatch.sum()} pixels differ away from the edges"
+    assert mismatch.sum() <= 0.02 * expected.sum() + 4
+    both = frame.coverage & expected & ~_boundary(expected)
+    assert (np.abs(frame.depth - z_ndc) <= _snap_tolerance(z_ndc))[both].all()
+
+
+def test_triangle_behind_the_camera_renders_nothing():
+    tri = np.array([[-1.0, -1.0, 1.0], [1.0, -1.0, 1.0], [0.0, 1.0, 2.0]])
+    frame = render_frame(Mesh.from_arrays(tri, np.array([[0, 1, 2]])), _scene())
+    assert not frame.coverage.any()
+    assert frame.stats["outside_view"] == 1 and frame.stats["triangles_drawn"] == 0
+
+
+def test_clipped_pieces_share_edges_without_cracks():
+    """Two triangles forming a quad that crosses the near plane: their clipped pieces still tile it."""
+    quad = np.array([[-3.0, -1.0, -4.0], [3.0, -1.0, -4.0], [3.0, -1.0, 4.0], [-3.0, -1.0, 4.0]])
+    mesh = Mesh.from_arrays(quad, np.array([[0, 1, 2], [0, 2, 3]]))
+    frame = render_frame(mesh, _scene(eye=(0.0, 0.0, 0.0), target=(0.0, -0.3, -1.0), near=0.2))
+    assert frame.stats["clipped"] == 2
+    # Every covered pixel was covered by exactly one piece: no pixel drawn twice ...
+    assert frame.stats["samples_covered"] == frame.coverage.sum()
+    # ... and no crack: each covered row is one contiguous run.
+    for row in frame.coverage:
+        cols = np.flatnonzero(row)
+        if cols.size:
+            assert cols[-1] - cols[0] + 1 == cols.size
+
+
+def test_camera_inside_a_sphere_sees_it_all_around():
+    mesh = Mesh.from_arrays(*icosphere(3, radius=2.0))
+    scene = load_scene({"mode": "phong", "width": W, "height": H, "cull": "none",
+                        "camera": {"eye": [0.3, -0.2, 0.1], "target": [1.0, 0.5, -3.0], "near": 0.01, "far": 10.0}})
+    frame = render_frame(mesh, scene)
+    assert frame.coverage.all(), "no crack anywhere when the camera is inside a closed mesh"
+    assert np.isfinite(frame.intensity).all()
+
+
+def test_screen_space_interpolation_stays_linear_across_the_original_triangle():
+    """SPEC: with perspective_correct = false values are affine in screen space across the original
+    triangle, also where near-plane clipping cut it (a vertex behind the eye projects through it)."""
+    tri = TRIANGLES["one_behind"]
+    mesh = Mesh.from_arrays(tri, np.array([[0, 1, 2]]))
+    scene = _scene(mode="gouraud", perspective_correct=False,
+                   lights=[{"type": "point", "position": [0.0, 3.0, -1.0], "color": [1, 1, 1]}],
+                   material={"ks": 0.0})
+    frame = render_frame(mesh, scene)
+    camera = frame.camera
+    shading = mesh.shading("mean", None, orient_outward=False)
+    material, lights = pack_lighting(scene, np.asarray(camera.eye))
+    vertex_rgb = np.empty((3, 3))
+    # Gouraud lights the side the camera sees: here the back of the triangle (cull none, two-sided).
+    vp = view_projection(camera, W, H)
+    clip = np.c_[tri, np.ones(3)] @ vp.T
+    facing = np.linalg.det(clip[:, [0, 1, 3]])
+    illuminate_points(shading.positions, shading.normals, bool(facing < 0), material, lights, True, vertex_rgb)
+    ndc = clip[:, :2] / clip[:, 3:4]              # the behind-eye vertex projects through the eye
+    (x0, y0), (x1, y1), (x2, y2) = ndc
+    jj, ii = np.mgrid[0:H, 0:W] + 0.5
+    px, py = ii / W * 2 - 1, 1 - jj / H * 2
+    area = (x1 - x0) * (y2 - y0) - (x2 - x0) * (y1 - y0)
+    l1 = ((px - x0) * (y2 - y0) - (x2 - x0) * (py - y0)) / area
+    l2 = ((x1 - x0) * (py - y0) - (px - x0) * (y1 - y0)) / area
+    expected = np.stack([1 - l1 - l2, l1, l2], axis=-1) @ vertex_rgb
+    covered = frame.coverage & ~_boundary(frame.coverage)
+    assert covered.sum() > 100
+    tolerance = _snap_tolerance(expected)
+    assert (np.abs(frame.intensity - expected) <= tolerance)[covered].all()
+    # And perspective-correct interpolation of the same scene differs (the test can tell them apart).
+    perspective = render_frame(mesh, scene.with_overrides(perspective_correct=True))
+    assert (np.abs(perspective.intensity - expected) > 10 * tolerance)[covered].mean() > 0.5

@@ -1,0 +1,128 @@
+"""render() end to end: the public API's outputs, determinism, and every real mesh in every mode."""
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import polyshade
+from polyshade.mesh import Mesh, load_mesh
+from polyshade.pipeline import render, render_frame
+from polyshade.primitives import cube, icosphere
+from polyshade.scene import load_scene
+
+SHARED_MESHES = Path(__file__).resolve().parents[1].parent / "shared" / "meshes"
+MODES = ("none", "flat", "gouraud", "phong")
+
+
+def _scene(mode="phong", size=(96, 72), **extra):
+    return load_scene({"mode": mode, "width": size[0], "height": size[1], **extra})
+
+
+@pytest.fixture(scope="module")
+def sphere():
+    return Mesh.from_arrays(*icosphere(3))
+
+
+def test_public_api_round_trip(tmp_path, sphere):
+    scene = polyshade.load_scene({"mode": "gouraud", "width": 64, "height": 48})
+    image = polyshade.render(sphere, scene)
+    assert image.shape == (48, 64, 3) and image.dtype == np.uint8
+    polyshade.write_image(tmp_path / "x.png", image)
+    assert (tmp_path / "x.png").stat().st_size > 0
+
+
+def test_output_variants(sphere):
+    scene = _scene()
+    rgb = render(sphere, scene)
+    rgba = render(sphere, scene, alpha=True)
+    floats = render(sphere, scene, float_output=True)
+    assert rgba.shape == rgb.shape[:2] + (4,) and np.array_equal(rgba[..., :3], rgb)
+    assert set(np.unique(rgba[..., 3])) == {0, 255}
+    assert floats.dtype == np.float64 and floats.shape == rgb.shape
+    assert np.array_equal(np.floor(np.clip(floats, 0, 1) * 255 + 0.5).astype(np.uint8), rgb)
+
+
+@pytest.mark.parametrize("mode", MODES)
+def test_thread_count_does_not_change_a_bit(sphere, mode):
+    scene = _scene(mode, size=(160, 120), cull="none")
+    one = render_frame(sphere, scene, threads=1)
+    two = render_frame(sphere, scene, threads=2)
+    assert np.array_equal(one.intensity, two.intensity)
+    assert np.array_equal(one.depth, two.depth)
+    again = render_frame(sphere, scene)
+    assert np.array_equal(one.intensity, again.intensity)
+
+
+def test_closed_mesh_is_culled_and_open_mesh_is_two_sided():
+    closed = render_frame(Mesh.from_arrays(*icosphere(2)), _scene())
+    assert closed.stats["back_face_culled"] > 0
+    vertices, triangles = icosphere(2)
+    upper = triangles[vertices[triangles].mean(axis=1)[:, 1] > 0.2]  # a cap: open
+    frame = render_frame(Mesh.from_arrays(vertices, upper), _scene(camera={"eye": [0, 3, 0.5]}))
+    assert frame.stats["back_face_culled"] == 0
+
+
+def test_two_sided_lighting_lights_the_inside_of_an_open_mesh():
+    vertices, triangles = icosphere(3)
+    bowl = triangles[vertices[triangles].mean(axis=1)[:, 1] < 0.0]   # lower half: looking into it
+    mesh = Mesh.from_arrays(vertices, bowl)
+    scene = _scene("phong", camera={"eye": [0, 2.5, 1.0]}, lights=[{"type": "directional", "direction": [0, 1, 0]}])
+    frame = render_frame(mesh, scene)
+    inside = frame.coverage & (frame.intensity.max(axis=-1) > 0.3)
+    # The inner surface faces up towards the light only with its normal flipped.
+    assert inside.sum() > 0.3 * frame.coverage.sum()
+
+
+def test_constant_normals_make_phong_equal_flat():
+    # A single flat quad: every vertex normal equals the face normal, so Phong reduces to the
+    # model evaluated at each pixel's position; with a directional light and ks = 0, that is flat.
+    quad = Mesh.from_arrays(np.array([[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]], float),
+                            np.array([[0, 1, 2], [0, 2, 3]]))
+    scene = _scene(camera={"eye": [0, 0, 3]}, material={"ks": 0.0})
+    phong = render_frame(quad, scene)
+    flat = render_frame(quad, scene.with_overrides(mode="flat"))
+    assert np.array_equal(phong.coverage, flat.coverage)
+    assert np.abs(phong.intensity - flat.intensity).max() < 1e-12
+
+
+def test_crease_angle_keeps_the_cube_sharp():
+    mesh = Mesh.from_arrays(*cube())
+    # ks = 0: without specular (which varies with the local viewer) a sharp face is flat-shaded.
+    scene = _scene("gouraud", size=(128, 128), camera={"eye": [2.5, 2.0, 3.0]}, material={"ks": 0.0})
+    smooth = render_frame(mesh, scene)
+    sharp = render_frame(mesh, scene.with_overrides(crease_angle=30.0))
+    flat = render_frame(mesh, scene.with_overrides(mode="flat"))
+    assert np.abs(sharp.intensity - flat.intensity)[sharp.coverage].max() < 1e-9
+    assert np.abs(smooth.intensity - flat.intensity)[smooth.coverage].max() > 0.05
+
+
+def test_empty_view_renders_background():
+    frame = render_frame(Mesh.from_arrays(*icosphere(1)), _scene(camera={"eye": [0, 0, 3], "target": [0, 0, 10]},
+                                                                   background=[0.1, 0.2, 0.3]))
+    assert not frame.coverage.any()
+    assert np.allclose(frame.intensity, [0.1, 0.2, 0.3])
+
+
+def _shared_mesh_files():
+    if not SHARED_MESHES.is_dir():
+        return []
+    return sorted(p.name for p in SHARED_MESHES.iterdir() if p.suffix in (".obj", ".ply"))
+
+
+@pytest.fixture(scope="module")
+def shared_meshes():
+    if not SHARED_MESHES.is_dir():
+        pytest.skip(f"{SHARED_MESHES} not found: the real test meshes live in ../shared/meshes")
+    return {}
+
+
+@pytest.mark.parametrize("name", _shared_mesh_files() or ["(none)"])
+def test_every_shared_mesh_renders_in_every_mode(shared_meshes, name):
+    mesh = load_mesh(SHARED_MESHES / name)
+    normals = ["mean", "file"] if mesh.file_normals is not None else ["mean"]
+    for mode in MODES:
+        for method in normals:
+            frame = render_frame(mesh, _scene(mode, size=(80, 60), normals=method))
+            assert np.isfinite(frame.intensity).all(), (name, mode, method)
+            # Auto-framing puts the whole mesh in view: a good share of the image is covered.
+            assert frame.coverage.mean() > 0.05, (name, mode, method)
