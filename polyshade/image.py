@@ -24,8 +24,15 @@ def srgb_encode(linear):
 
 
 def quantize(intensity):
-    """uint8 of floor(clamp(I, 0, 1) * 255 + 0.5), SPEC's rule (halves round up)."""
-    return np.floor(np.clip(intensity, 0.0, 1.0) * 255.0 + 0.5).astype(np.uint8)
+    """SPEC's output rule: uint8 = floor(clamp(I, 0, 1) * 255 + 0.5) per value (halves round up).
+
+    intensity: any-shape float array of linear intensities, unclamped. Computed in float64 whatever
+    the input dtype (a float32 I * 255 can land on the other side of a half). NaN, which SPEC says
+    must never reach an image, becomes 0 rather than an undefined integer cast.
+    """
+    i = np.asarray(intensity, dtype=np.float64)
+    i = np.where(np.isnan(i), 0.0, i)
+    return np.floor(np.clip(i, 0.0, 1.0) * 255.0 + 0.5).astype(np.uint8)
 
 
 def to_output(intensity, coverage, *, alpha=False, float_output=False, srgb=False):
@@ -86,7 +93,10 @@ def encode(image, path):
         raise OutputError(f"{path}: {ext} needs an 8-bit image; write float output as .npy")
     if image.ndim == 3 and image.shape[2] == 4 and ext not in ALPHA_EXTENSIONS:
         raise OutputError(f"{path}: {ext} cannot store an alpha channel; use .png or .tif")
-    return iio.imwrite("<bytes>", image, extension=ext)
+    # TIFF through Pillow: imageio's fallback (its bundled legacy tifffile, used when the tifffile
+    # package is absent) calls ndarray.tostring, which numpy 2 removed, and fails on every image.
+    plugin = "pillow" if IMAGE_EXTENSIONS[ext] == "TIFF" else None
+    return iio.imwrite("<bytes>", image, extension=ext, plugin=plugin)
 
 
 def write_image(path, image):

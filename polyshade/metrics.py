@@ -1,4 +1,4 @@
-"""SPEC.md's error figures for comparing a render with a reference, and the output quantisation.
+"""SPEC.md's error figures for comparing a render with a reference.
 
 All figures are in 8-bit units (0..255) over the R, G and B values of the pixels covered in both
 images; pixels covered in only one image are counted separately, never mixed into the error.
@@ -10,17 +10,7 @@ import math
 
 import numpy as np
 
-
-def quantize(intensity):
-    """SPEC's output rule: uint8 = floor(clamp(I, 0, 1) * 255 + 0.5) per value (halves round up).
-
-    intensity: any-shape float array of linear intensities, unclamped. Computed in float64 whatever
-    the input dtype (a float32 I * 255 can land on the other side of a half). NaN, which SPEC says
-    must never reach an image, becomes 0 rather than an undefined integer cast.
-    """
-    i = np.asarray(intensity, dtype=np.float64)
-    i = np.where(np.isnan(i), 0.0, i)
-    return np.floor(np.clip(i, 0.0, 1.0) * 255.0 + 0.5).astype(np.uint8)
+from .image import quantize
 
 
 @dataclasses.dataclass(frozen=True)
