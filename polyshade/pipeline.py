@@ -16,7 +16,7 @@ from .image import to_output
 from .kernels import clip as clip_kernels
 from .kernels.edgewalk import rasterize
 from .kernels.lighting import illuminate_points, pack_lighting
-from .kernels.shade import gather_colors, shade_phong
+from .kernels import shade as shade_kernels
 from .scene import resolve_camera
 
 _CHANNELS = {"none": 0, "flat": 0, "gouraud": 3, "phong": 6}
@@ -168,19 +168,17 @@ def render_frame(mesh, scene, threads=None):
               draw_tris, draw_facing, scene.perspective_correct, n_bands, depth, tri_id, gbuf, counters)
     timer.lap("raster")
 
-    # 5. shade stage.
+    # 5. shade stage: every pixel written once.
     coverage = tri_id >= 0
     intensity = np.empty((height, width, 3))
-    intensity[...] = scene.background
-    if mode == "phong":
-        shade_phong(tri_id, gbuf, draw_face, draw_facing, shading.face_normals, material, lights, intensity)
-    elif mode == "gouraud":
-        intensity[coverage] = gbuf[coverage]
-    elif mode == "flat":
-        face_colors = _flat_colors(shading, draw_face, draw_facing, material, lights)
-        gather_colors(tri_id, face_colors, intensity)
+    if mode == "flat":
+        how, colors = shade_kernels.RESOLVE_TABLE, _flat_colors(shading, draw_face, draw_facing, material, lights)
     else:
-        intensity[coverage] = scene.material.color
+        how = {"none": shade_kernels.RESOLVE_CONSTANT, "gouraud": shade_kernels.RESOLVE_COPY,
+               "phong": shade_kernels.RESOLVE_PHONG}[mode]
+        colors = np.array([scene.material.color], dtype=np.float64)
+    shade_kernels.resolve(how, tri_id, gbuf, colors, draw_face, draw_facing, shading.face_normals,
+                          material, lights, np.asarray(scene.background, dtype=np.float64), intensity)
     timer.lap("shade")
 
     n_status = np.bincount(status, minlength=clip_kernels.N_STATUS)
