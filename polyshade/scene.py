@@ -596,7 +596,7 @@ def parse_size(text, key: str = "size") -> tuple[int, int]:
     match = re.fullmatch(r"\s*(\d+)\s*[xX]\s*(\d+)\s*", text, re.ASCII) if isinstance(text, str) else None
     if match is None:
         raise SceneError(f"{key} must look like WIDTHxHEIGHT (e.g. 800x600), got {_show(text)}")
-    return _integer(int(match[1]), "width"), _integer(int(match[2]), "height")
+    return _integer(int(match[1]), f"{key} width"), _integer(int(match[2]), f"{key} height")
 
 
 def parse_vector(text, key: str = "vector") -> Vector3:
