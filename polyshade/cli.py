@@ -4,6 +4,7 @@ Exit codes (see polyshade.errors): 0 success; 1 a file that cannot be read, rend
 2 a bad option or scene value (click's own usage errors exit 2 as well). Errors are one line on
 stderr, never a traceback. Heavy modules are imported inside the commands so `--help` is instant.
 """
+import contextlib
 import functools
 import os
 import sys
@@ -36,7 +37,40 @@ def _fail_cleanly(command):
     return wrapper
 
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+class _OneLineUsageError(click.UsageError):
+    """A usage error click itself caught (unknown option, bad choice, ...), shown like every other
+    polyshade error: one line on stderr (click's default is usage, hint and message: three lines)."""
+
+    def show(self, file=None):
+        hint = f" (see '{self.ctx.command_path} --help')" if self.ctx is not None else ""
+        _report(f"polyshade: error: {self.format_message()}{hint}")
+
+
+class _Group(click.Group):
+    """The group, with click's usage errors (exit code 2) reported on one line."""
+
+    def make_context(self, *args, **kwargs):
+        with _one_line_usage_errors():
+            return super().make_context(*args, **kwargs)
+
+    def invoke(self, ctx):
+        with _one_line_usage_errors():
+            return super().invoke(ctx)
+
+
+@contextlib.contextmanager
+def _one_line_usage_errors():
+    try:
+        yield
+    except click.exceptions.NoArgsIsHelpError:  # `polyshade` alone: the help, as click shows it
+        raise
+    except click.UsageError as exc:
+        if isinstance(exc, _OneLineUsageError):
+            raise
+        raise _OneLineUsageError(exc.format_message(), exc.ctx) from None
+
+
+@click.group(cls=_Group, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, "--version", "-V", prog_name="polyshade")
 def main():
     """Render polygon meshes on the CPU with the classic shading methods.
