@@ -208,3 +208,27 @@ def test_band_count_does_not_change_the_result():
         assert np.array_equal(depth, results[0][0])
         assert np.array_equal(tri_id, results[0][1])
         assert np.array_equal(gbuf, results[0][2])
+
+
+@pytest.mark.parametrize("perspective", [True, False])
+@pytest.mark.parametrize("xy", [
+    [(0.0, 0.3), (2000.0, 1.1), (1.0, 0.9)],          # aspect ratio ~ 4000:1, horizontal
+    [(0.2, 0.0), (1.4, 1999.0), (0.9, 3.0)],          # vertical sliver, one pixel wide
+    [(0.0, 0.0), (2047.7, 3.2), (2047.9, 3.21)],       # a needle along the image
+], ids=["horizontal", "vertical", "needle"])
+def test_long_thin_triangles_interpolate_exactly(perspective, xy):
+    xy = np.array(xy)
+    width = int(xy[:, 0].max()) + 2
+    height = int(xy[:, 1].max()) + 2
+    values = np.array([[0.0, 1.0, -2.0], [5.0, -1.0, 3.0], [1.0, 0.5, 0.25]])
+    inv_w = np.array([1.0, 0.02, 0.4]) if perspective else np.ones(3)
+    _, tri_id, gbuf, _ = raster(xy, [[0, 1, 2]], width, height, inv_w=inv_w, channels=values,
+                                perspective=perspective)
+    covered = tri_id >= 0
+    assert np.array_equal(covered, brute_force_coverage(xy, width, height))
+    if not covered.any():
+        return
+    lam = barycentric_at_centres(xy, width, height)[covered]
+    weights = lam * inv_w
+    expected = weights @ values / weights.sum(axis=1, keepdims=True)
+    assert np.abs(gbuf[covered] - expected).max() <= 1e-5 * np.abs(values).max()
