@@ -1,94 +1,12 @@
-"""The command line: each command parses its options, calls the public API and reports.
-
-Exit codes (see polyshade.errors): 0 success; 1 a file that cannot be read, rendered or written;
-2 a bad option or scene value (click's own usage errors exit 2 as well). Errors are one line on
-stderr, never a traceback. Heavy modules are imported inside the commands so `--help` is instant.
-"""
-import contextlib
-import functools
+"""`polyshade render`: one mesh to one image."""
 import os
-import sys
 
 import click
 
-from . import __version__
-
-MODES = ("none", "flat", "gouraud", "phong")
+from ._common import MODES, fail_cleanly, report
 
 
-def _report(message):
-    """Every human-facing message goes to stderr through here (stdout stays free for data)."""
-    click.echo(message, err=True)
-
-
-def _fail_cleanly(command):
-    """Turn a PolyshadeError into its one-line message and exit code: the only place that does."""
-
-    @functools.wraps(command)
-    def wrapper(*args, **kwargs):
-        from .errors import PolyshadeError
-
-        try:
-            return command(*args, **kwargs)
-        except PolyshadeError as exc:
-            _report(f"polyshade: error: {exc}")
-            sys.exit(exc.exit_code)
-
-    return wrapper
-
-
-class _OneLineUsageError(click.UsageError):
-    """A usage error click itself caught (unknown option, bad choice, ...), shown like every other
-    polyshade error: one line on stderr (click's default is usage, hint and message: three lines)."""
-
-    def show(self, file=None):
-        hint = f" (see '{self.ctx.command_path} --help')" if self.ctx is not None else ""
-        _report(f"polyshade: error: {self.format_message()}{hint}")
-
-
-class _Group(click.Group):
-    """The group, with click's usage errors (exit code 2) reported on one line."""
-
-    def make_context(self, *args, **kwargs):
-        with _one_line_usage_errors():
-            return super().make_context(*args, **kwargs)
-
-    def invoke(self, ctx):
-        with _one_line_usage_errors():
-            return super().invoke(ctx)
-
-
-@contextlib.contextmanager
-def _one_line_usage_errors():
-    try:
-        yield
-    except click.exceptions.NoArgsIsHelpError:  # `polyshade` alone: the help, as click shows it
-        raise
-    except click.UsageError as exc:
-        if isinstance(exc, _OneLineUsageError):
-            raise
-        raise _OneLineUsageError(exc.format_message(), exc.ctx) from None
-
-
-@click.group(cls=_Group, context_settings={"help_option_names": ["-h", "--help"]})
-@click.version_option(__version__, "--version", "-V", prog_name="polyshade")
-def main():
-    """Render polygon meshes on the CPU with the classic shading methods.
-
-    \b
-    Modes: none (unlit), flat (one colour per face), gouraud (intensities
-    at the vertices, interpolated), phong (normals interpolated, lit per pixel).
-    The rendering contract (camera, fill rule, lighting, defaults) is SPEC.md.
-
-    \b
-    Examples:
-      polyshade render model.obj --mode phong -o model.png
-      polyshade render --scene scene.json -o out.png
-      polyshade render -o sphere.png            (the bundled icosphere)
-    """
-
-
-@main.command()
+@click.command()
 @click.argument("model", required=False, metavar="[MODEL]")
 @click.option("-o", "--output", metavar="PATH",
               help="Output file: .png .jpg .bmp .tif, or .npy for float intensities. "
@@ -129,7 +47,7 @@ def main():
 @click.option("--threads", type=click.IntRange(min=1), help="Threads to render with. [default: all cores]")
 @click.option("--stats", is_flag=True, help="Print triangle and pixel counts and time per stage.")
 @click.option("-v", "--verbose", is_flag=True, help="Print the camera chosen (reusable in a scene file), counts and timings.")
-@_fail_cleanly
+@fail_cleanly
 def render(model, output, scene_file, mode, size, lights, color, ka, kd, ks, shininess, reflection,
            ambient, eye, target, up, fov_y, near, far, cull, normals, crease_angle, screen_space,
            background, srgb, alpha, threads, stats, verbose):
@@ -141,9 +59,9 @@ def render(model, output, scene_file, mode, size, lights, color, ka, kd, ks, shi
     import json
     import time
 
-    from . import data, image, pipeline
-    from .mesh import load_mesh
-    from .scene import load_scene, parse_color, parse_light, parse_size, parse_vector
+    from .. import data, image, pipeline
+    from ..mesh import load_mesh
+    from ..scene import load_scene, parse_color, parse_light, parse_size, parse_vector
 
     started = time.perf_counter()
     scene = load_scene(scene_file)
@@ -180,18 +98,14 @@ def render(model, output, scene_file, mode, size, lights, color, ka, kd, ks, shi
     written = time.perf_counter()
 
     if verbose:
-        _report(f"mesh: {mesh_path}: {mesh.vertices.shape[0]} vertices, {mesh.triangles.shape[0]} triangles, "
+        report(f"mesh: {mesh_path}: {mesh.vertices.shape[0]} vertices, {mesh.triangles.shape[0]} triangles, "
                 f"{'closed' if mesh.closed else 'open'}")
-        _report(f"camera: {json.dumps(frame.camera.to_dict())}")
-        _report(f"image: {output} ({scene.width}x{scene.height}, {scene.mode})")
-        _report(f"time: load {loaded - started:.3f} s, render {rendered - loaded:.3f} s, "
+        report(f"camera: {json.dumps(frame.camera.to_dict())}")
+        report(f"image: {output} ({scene.width}x{scene.height}, {scene.mode})")
+        report(f"time: load {loaded - started:.3f} s, render {rendered - loaded:.3f} s, "
                 f"write {written - rendered:.3f} s")
     if stats or verbose:
         counts = {k: v for k, v in frame.stats.items() if k != "seconds"}
-        _report("stats: " + ", ".join(f"{k} {v:.3g}" if isinstance(v, float) else f"{k} {v}"
+        report("stats: " + ", ".join(f"{k} {v:.3g}" if isinstance(v, float) else f"{k} {v}"
                                       for k, v in counts.items()))
-        _report("stages (s): " + ", ".join(f"{k} {v:.4f}" for k, v in frame.stats["seconds"].items()))
-
-
-if __name__ == "__main__":
-    main()
+        report("stages (s): " + ", ".join(f"{k} {v:.4f}" for k, v in frame.stats["seconds"].items()))

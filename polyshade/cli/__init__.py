@@ -1,0 +1,34 @@
+"""The command line: each command parses its options, calls the public API and reports.
+
+One module per command (render.py, ...); _common.py holds the error reporting they share. Exit codes
+are documented in polyshade.errors. Heavy modules are imported inside the commands so that
+`polyshade --help` is instant.
+"""
+import click
+
+from .. import __version__
+from ._common import OneLineGroup
+
+
+@click.group(cls=OneLineGroup, context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(__version__, "--version", "-V", prog_name="polyshade")
+def main():
+    """Render polygon meshes on the CPU with the classic shading methods.
+
+    \b
+    Modes: none (unlit), flat (one colour per face), gouraud (intensities
+    at the vertices, interpolated), phong (normals interpolated, lit per pixel).
+    The rendering contract (camera, fill rule, lighting, defaults) is SPEC.md.
+
+    \b
+    Examples:
+      polyshade render model.obj --mode phong -o model.png
+      polyshade render --scene scene.json -o out.png
+      polyshade render -o sphere.png            (the bundled icosphere)
+    """
+
+
+# Each command lives in its own module; add a new one here.
+from .render import render  # noqa: E402
+
+main.add_command(render)
