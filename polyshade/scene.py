@@ -299,6 +299,9 @@ class Scene:
 
     ``mesh`` is an absolute path, or None (the CLI then uses the bundled default mesh).
     ``crease_angle`` is in degrees, None = off. See SPEC.md for what each option does.
+    Beyond SPEC: ``wireframe`` overlays the drawn triangles' edges (``wireframe_color``, linear RGB;
+    ``wireframe_width`` in pixels, depth-tested against the surface); ``vertex_colors`` takes the
+    surface colour from the mesh's per-vertex colours instead of ``material.color``.
     """
 
     mesh: str | None = None
@@ -317,6 +320,9 @@ class Scene:
     perspective_correct: bool = True
     srgb: bool = False
     wireframe: bool = False
+    wireframe_color: Vector3 = (1.0, 1.0, 1.0)
+    wireframe_width: float = 1.0   # pixels
+    vertex_colors: bool = False    # use the mesh's vertex colours instead of material.color
 
     def __post_init__(self):
         if self.mesh is not None:
@@ -340,7 +346,9 @@ class Scene:
         _set(self, "ambient", _color(self.ambient, "ambient"))
         _set(self, "background", _color(self.background, "background"))
         _set(self, "crease_angle", _optional(_number, self.crease_angle, "crease_angle", low=0, high=180))
-        for name in ("perspective_correct", "srgb", "wireframe"):
+        _set(self, "wireframe_color", _color(self.wireframe_color, "wireframe_color"))
+        _set(self, "wireframe_width", _number(self.wireframe_width, "wireframe_width", low=0, low_open=True, high=64))
+        for name in ("perspective_correct", "srgb", "wireframe", "vertex_colors"):
             _boolean(getattr(self, name), name)
 
     def with_overrides(self, **values) -> Scene:
