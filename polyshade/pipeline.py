@@ -11,15 +11,14 @@ import numba
 import numpy as np
 
 from .camera import view_projection
-from .errors import SceneError
+from .errors import MeshError, SceneError
 from .image import to_output
 from .kernels import clip as clip_kernels
 from .kernels.edgewalk import rasterize
-from .kernels.lighting import illuminate_points, pack_lighting
+from .kernels.lighting import illuminate_points, material_color, pack_lighting
 from .kernels import shade as shade_kernels
 from .scene import resolve_camera
 
-_CHANNELS = {"none": 0, "flat": 0, "gouraud": 3, "phong": 6}
 
 
 @dataclass
@@ -29,6 +28,9 @@ class Frame:
     intensity: (H, W, 3) float64 linear RGB, unclamped, background where not covered.
     coverage: (H, W) bool. depth: (H, W) float64 z_ndc of the visible surface (inf where not covered).
     camera: the resolved camera (auto-framing made explicit). stats: counts and per-stage seconds.
+    normal: (H, W, 3) float64 unit world-space normal of the visible surface, as the mode shades it
+    (flat: the face normal; else the interpolated vertex normal), flipped on visible back faces,
+    zeros where not covered; only when render_frame was asked for aovs=("normal",).
     """
 
     intensity: np.ndarray
@@ -36,6 +38,7 @@ class Frame:
     depth: np.ndarray
     camera: object
     stats: dict = field(default_factory=dict)
+    normal: np.ndarray | None = None
 
 
 class _StageTimer:
@@ -49,27 +52,89 @@ class _StageTimer:
         self._last = now
 
 
-# Per-ShadingMesh arrays that depend only on the mesh: built on first use, dropped with the mesh.
-# Keyed by identity (a ShadingMesh holds arrays and is not meant to be compared by value).
-_phong_channel_cache = {}
+class _ChannelLayout:
+    """Which per-vertex quantities a frame interpolates, and where each sits in a vertex's channels.
+
+    gouraud: lit RGB; phong: normal and world position; vertex colours add the surface colour
+    (none, phong; flat and gouraud use them at the centroid / vertex); the normal output adds the
+    normal where the mode does not interpolate it already (flat uses its face normals).
+    An offset of -1 means the quantity is not interpolated.
+    """
+
+    def __init__(self, mode, vertex_colors, normal_aov):
+        size = 0
+
+        def take(n):
+            nonlocal size
+            size += n
+            return size - n
+
+        self.copy_from = take(3) if mode == "gouraud" else -1
+        self.normal = take(3) if mode == "phong" or (normal_aov and mode != "flat") else -1
+        self.position = take(3) if mode == "phong" else -1
+        self.color = take(3) if vertex_colors and mode in ("none", "phong") else -1
+        if mode == "none" and self.color >= 0:
+            self.copy_from = self.color
+        self.size = size
+        self.key = (mode, vertex_colors, normal_aov)
 
 
-def _phong_channels(shading):
-    """(k, 6) float64 [normal | position] per shading vertex, built once per ShadingMesh."""
-    key = id(shading)
-    channels = _phong_channel_cache.get(key)
+# Per-ShadingMesh channel arrays that depend only on the mesh (normals, positions, colours): built on
+# first use, dropped with the mesh. Keyed by identity (a ShadingMesh holds arrays, it is not compared
+# by value) and by layout.
+_static_channel_cache = {}
+
+
+def _readonly(array):
+    """The array, marked read-only like the mesh's arrays: Numba types read-only arrays apart, and
+    passing every kernel input the same way keeps each kernel to one compiled signature."""
+    array.flags.writeable = False
+    return array
+
+
+def _vertex_channels(layout, shading, surface_colors, two_sided, material, lights):
+    """(channels, channels_back): (k, layout.size) float64 per shading vertex, front and back faces."""
+    if layout.copy_from >= 0 and layout.copy_from != layout.color:  # gouraud: lit per frame
+        channels = np.empty((shading.positions.shape[0], layout.size))
+        lit = np.empty((shading.positions.shape[0], 3))
+        illuminate_points(shading.positions, shading.normals, surface_colors, False, material, lights, True, lit)
+        channels[:, 0:3] = lit
+        if layout.normal >= 0:
+            channels[:, layout.normal:layout.normal + 3] = shading.normals
+        if not two_sided:
+            return _readonly(channels), channels
+        back = channels.copy()
+        illuminate_points(shading.positions, shading.normals, surface_colors, True, material, lights, True, lit)
+        back[:, 0:3] = lit
+        return _readonly(channels), _readonly(back)
+    key = (id(shading), layout.key)
+    channels = _static_channel_cache.get(key)
     if channels is None:
-        channels = np.ascontiguousarray(np.hstack([shading.normals, shading.positions]))
-        channels.flags.writeable = False
-        _phong_channel_cache[key] = channels
-        weakref.finalize(shading, _phong_channel_cache.pop, key, None)
-    return channels
+        channels = np.empty((shading.positions.shape[0], layout.size))
+        for offset, values in ((layout.normal, shading.normals), (layout.position, shading.positions),
+                               (layout.color, shading.colors)):
+            if offset >= 0:
+                channels[:, offset:offset + 3] = values
+        _static_channel_cache[key] = _readonly(channels)
+        weakref.finalize(shading, _static_channel_cache.pop, key, None)
+    return channels, channels
 
 
-def render_frame(mesh, scene, threads=None):
-    """Render `mesh` (a polyshade.Mesh) as `scene` (a polyshade.Scene) describes. Returns a Frame."""
+AOVS = ("normal",)
+
+
+def render_frame(mesh, scene, threads=None, aovs=()):
+    """Render `mesh` (a polyshade.Mesh) as `scene` (a polyshade.Scene) describes. Returns a Frame.
+
+    aovs: extra outputs to compute besides intensity, coverage and depth: any of AOVS.
+    """
     if mesh.triangles.shape[0] == 0:
-        raise SceneError(f"{mesh.path}: the mesh has no triangles to draw")
+        raise MeshError(f"{mesh.path}: the mesh has no triangles to draw")
+    unknown = set(aovs) - set(AOVS)
+    if unknown:
+        raise SceneError(f"unknown output {sorted(unknown)[0]!r}; choose from {', '.join(AOVS)}")
+    if scene.vertex_colors and mesh.vertex_colors is None:
+        raise MeshError(f"{mesh.path}: the mesh has no vertex colours (vertex_colors needs them)")
     if threads is not None:
         numba.set_num_threads(int(threads))
     timer = _StageTimer()
@@ -131,24 +196,13 @@ def render_frame(mesh, scene, threads=None):
                                  n_vertices, draw_tris, draw_face, draw_facing)
     timer.lap("clip_cull")
 
-    # Per-vertex channels the mode interpolates.
+    # Per-vertex channels the mode interpolates (layout: see _VertexChannels).
     material, lights = pack_lighting(scene, np.asarray(camera.eye, dtype=np.float64))
-    n_channels = _CHANNELS[mode]
+    layout = _ChannelLayout(mode, scene.vertex_colors, "normal" in aovs)
     two_sided = bool((draw_facing < 0).any())
-    if mode == "gouraud":
-        channels = np.empty((n_vertices, 3))
-        illuminate_points(positions, shading.normals, False, material, lights, True, channels)
-        if two_sided:
-            channels_back = np.empty((n_vertices, 3))
-            illuminate_points(positions, shading.normals, True, material, lights, True, channels_back)
-        else:
-            channels_back = channels
-    elif mode == "phong":
-        channels = _phong_channels(shading)
-        channels_back = channels
-    else:
-        channels = np.empty((n_vertices, 0))
-        channels_back = channels
+    surface_colors = shading.colors if scene.vertex_colors else _readonly(material_color(material))
+    channels, channels_back = _vertex_channels(layout, shading, surface_colors, two_sided, material, lights)
+    n_channels = layout.size
     extra_channels = np.empty((n_extra, n_channels))
     clip_kernels.interpolate_extra(channels, triangles, extra_source, extra_weights, extra_channels)
     if channels_back is channels:
@@ -172,13 +226,22 @@ def render_frame(mesh, scene, threads=None):
     coverage = tri_id >= 0
     intensity = np.empty((height, width, 3))
     if mode == "flat":
-        how, colors = shade_kernels.RESOLVE_TABLE, _flat_colors(shading, draw_face, draw_facing, material, lights)
+        how = shade_kernels.RESOLVE_TABLE
+        colors = _flat_colors(shading, surface_colors, draw_face, draw_facing, material, lights)
+    elif mode == "phong":
+        how, colors = shade_kernels.RESOLVE_PHONG, material_color(material)
+    elif layout.color >= 0 or mode == "gouraud":
+        how, colors = shade_kernels.RESOLVE_COPY, material_color(material)
     else:
-        how = {"none": shade_kernels.RESOLVE_CONSTANT, "gouraud": shade_kernels.RESOLVE_COPY,
-               "phong": shade_kernels.RESOLVE_PHONG}[mode]
-        colors = np.array([scene.material.color], dtype=np.float64)
-    shade_kernels.resolve(how, tri_id, gbuf, colors, draw_face, draw_facing, shading.face_normals,
-                          material, lights, np.asarray(scene.background, dtype=np.float64), intensity)
+        how, colors = shade_kernels.RESOLVE_CONSTANT, material_color(material)
+    shade_kernels.resolve(how, tri_id, gbuf, layout.copy_from, layout.normal, layout.position, layout.color,
+                          colors, draw_face, draw_facing, shading.face_normals, material, lights,
+                          np.asarray(scene.background, dtype=np.float64), intensity)
+    normal = None
+    if "normal" in aovs:
+        normal = np.empty((height, width, 3))
+        shade_kernels.surface_normals(tri_id, gbuf, layout.normal, draw_face, draw_facing, shading.face_normals,
+                                      normal)
     timer.lap("shade")
 
     n_status = np.bincount(status, minlength=clip_kernels.N_STATUS)
@@ -200,19 +263,19 @@ def render_frame(mesh, scene, threads=None):
         "threads": int(numba.get_num_threads()),
         "seconds": timer.seconds,
     }
-    return Frame(intensity=intensity, coverage=coverage, depth=depth, camera=camera, stats=stats)
+    return Frame(intensity=intensity, coverage=coverage, depth=depth, camera=camera, stats=stats, normal=normal)
 
 
-def _flat_colors(shading, draw_face, draw_facing, material, lights):
-    """(T, 3) intensity of each draw triangle: the model at its face's centroid with the face normal."""
+def _flat_colors(shading, surface_colors, draw_face, draw_facing, material, lights):
+    """(T, 3) intensity of each draw triangle: the model at its face's centroid with the face normal
+    (and, with vertex colours, the colour at the centroid: the mean of its corners' colours)."""
     tris = shading.triangles[draw_face]
     centroids = np.ascontiguousarray(shading.positions[tris].mean(axis=1))
     normals = np.ascontiguousarray(shading.face_normals[draw_face] * draw_facing[:, None])
-    # Read-only like the mesh arrays Gouraud passes, so that the kernel compiles once.
-    centroids.flags.writeable = False
-    normals.flags.writeable = False
+    if surface_colors.shape[0] > 1:
+        surface_colors = _readonly(np.ascontiguousarray(surface_colors[tris].mean(axis=1)))
     colors = np.empty((draw_face.shape[0], 3))
-    illuminate_points(centroids, normals, False, material, lights, False, colors)
+    illuminate_points(_readonly(centroids), _readonly(normals), surface_colors, False, material, lights, False, colors)
     return colors
 
 

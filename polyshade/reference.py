@@ -24,7 +24,7 @@ been packed with this camera's eye (checked).
 import numpy as np
 
 from polyshade.camera import pixel_rays
-from polyshade.kernels.lighting import M_AMBIENT, M_DIFFUSE, M_EYE, illuminate_points
+from polyshade.kernels.lighting import M_AMBIENT, M_EYE, M_KD, illuminate_points, material_color
 
 
 def specular_only_material(material):
@@ -35,7 +35,7 @@ def specular_only_material(material):
     """
     only = np.array(material, dtype=np.float64, copy=True)
     only[M_AMBIENT:M_AMBIENT + 3] = 0.0
-    only[M_DIFFUSE:M_DIFFUSE + 3] = 0.0
+    only[M_KD] = 0.0
     return only
 
 
@@ -104,7 +104,8 @@ def _cast(camera, width, height, material, lights, cull, candidates, normal_at):
     back = np.einsum("kj,kj->k", normals, dirs[hit]) > 0.0
     normals = np.ascontiguousarray(np.where(back[:, None], -normals, normals))
     lit = np.zeros_like(points)
-    illuminate_points(points, normals, False, np.ascontiguousarray(material, dtype=np.float64),
+    material = np.ascontiguousarray(material, dtype=np.float64)
+    illuminate_points(points, normals, material_color(material), False, material,
                       np.ascontiguousarray(lights, dtype=np.float64), False, lit)
     intensity = np.zeros((height * width, 3))
     intensity[hit] = lit

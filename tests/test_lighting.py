@@ -5,7 +5,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from polyshade.kernels.lighting import illuminate, illuminate_points, pack_lighting
+from polyshade.kernels.lighting import illuminate, illuminate_points, material_color, pack_lighting
 
 COLOR = (0.9, 0.5, 0.2)
 
@@ -25,7 +25,7 @@ def _point(position, color=(1.0, 1.0, 1.0), attenuation=None):
 
 def _light(scene, eye, p, n):
     material, lights = pack_lighting(scene, np.asarray(eye, dtype=np.float64))
-    return np.array(illuminate(*p, *n, material, lights))
+    return np.array(illuminate(*p, *n, *COLOR, material, lights))
 
 
 def test_ambient_only_when_the_light_is_behind():
@@ -126,9 +126,20 @@ def test_illuminate_points_flip_and_clamp(clamp):
     positions = np.zeros((2, 3))
     normals = np.array([[0.0, 0.0, 1.0], [0.0, 0.0, -1.0]])
     out = np.empty((2, 3))
-    illuminate_points(positions, normals, False, material, lights, clamp, out)
+    illuminate_points(positions, normals, material_color(material), False, material, lights, clamp, out)
     lit = 0.5 * np.array(COLOR) + np.array(COLOR) + 1.0
     assert np.allclose(out[0], np.minimum(lit, 1.0) if clamp else lit)
     assert np.allclose(out[1], 0.5 * np.array(COLOR))
-    illuminate_points(positions, normals, True, material, lights, clamp, out)   # two-sided: the other side
+    illuminate_points(positions, normals, material_color(material), True, material, lights, clamp, out)   # two-sided: the other side
     assert np.allclose(out[1], np.minimum(lit, 1.0) if clamp else lit)
+
+
+def test_per_point_colours_replace_the_material_colour():
+    scene = _scene([_directional((0.0, 0.0, 1.0))], ks=0.0)
+    material, lights = pack_lighting(scene, np.array([0.0, 0.0, 5.0]))
+    positions = np.zeros((2, 3))
+    normals = np.array([[0.0, 0.0, 1.0], [0.0, 0.0, 1.0]])
+    colors = np.array([[1.0, 0.0, 0.0], [0.0, 0.5, 1.0]])
+    out = np.empty((2, 3))
+    illuminate_points(positions, normals, colors, False, material, lights, False, out)
+    assert np.allclose(out, (0.2 + 0.7) * colors)

@@ -126,3 +126,59 @@ def test_every_shared_mesh_renders_in_every_mode(shared_meshes, name):
             assert np.isfinite(frame.intensity).all(), (name, mode, method)
             # Auto-framing puts the whole mesh in view: a good share of the image is covered.
             assert frame.coverage.mean() > 0.05, (name, mode, method)
+
+
+@pytest.mark.parametrize("mode", MODES)
+def test_vertex_colours_replace_the_material_colour(mode):
+    vertices, triangles = icosphere(3)
+    material_like = np.tile([0.9, 0.5, 0.2], (len(vertices), 1))
+    red = np.tile([1.0, 0.0, 0.0], (len(vertices), 1))
+    scene = _scene(mode, material={"ks": 0.0})
+    plain = render_frame(Mesh.from_arrays(vertices, triangles), scene)
+    same = render_frame(Mesh.from_arrays(vertices, triangles, vertex_colors=material_like),
+                        scene.with_overrides(vertex_colors=True))
+    assert np.abs(plain.intensity - same.intensity).max() < 1e-12
+    reds = render_frame(Mesh.from_arrays(vertices, triangles, vertex_colors=red), scene.with_overrides(vertex_colors=True))
+    covered = reds.coverage
+    assert (reds.intensity[covered][:, 1:] == 0.0).all() and (reds.intensity[covered][:, 0] > 0.0).all()
+
+
+def test_vertex_colours_are_interpolated_across_a_face():
+    quad = np.array([[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]], float)
+    colors = np.array([[1, 0, 0], [0, 1, 0], [0, 0, 1], [1, 1, 1]], float)
+    mesh = Mesh.from_arrays(quad, np.array([[0, 1, 2], [0, 2, 3]]), vertex_colors=colors)
+    frame = render_frame(mesh, _scene("none", size=(64, 64), vertex_colors=True, camera={"eye": [0, 0, 2.5]}))
+    rows, cols = np.nonzero(frame.coverage)
+    bottom_left = frame.intensity[rows.max(), cols.min()]
+    top_right = frame.intensity[rows.min(), cols.max()]
+    assert bottom_left[0] > 0.9 and top_right[2] > 0.9
+
+
+def test_vertex_colours_need_a_mesh_that_has_them(sphere):
+    with pytest.raises(polyshade.MeshError, match="no vertex colours"):
+        render_frame(sphere, _scene(vertex_colors=True))
+
+
+@pytest.mark.parametrize("mode", MODES)
+def test_normal_output(sphere, mode):
+    frame = render_frame(sphere, _scene(mode, size=(81, 81), camera={"eye": [0, 0, 3]}), aovs=("normal",))
+    n = frame.normal
+    lengths = np.linalg.norm(n, axis=-1)
+    assert np.allclose(lengths[frame.coverage], 1.0) and (n[~frame.coverage] == 0).all()
+    assert n[40, 40, 2] > 0.99                      # the centre of the sphere faces the camera
+    assert n[40, 20, 0] < -0.3 and n[20, 40, 1] > 0.3   # left of centre points left, above points up
+    # The normal output does not change the image.
+    plain = render_frame(sphere, _scene(mode, size=(81, 81), camera={"eye": [0, 0, 3]}))
+    assert np.array_equal(plain.intensity, frame.intensity)
+
+
+def test_flat_normal_output_is_the_face_normal(sphere):
+    frame = render_frame(sphere, _scene("flat", size=(81, 81), camera={"eye": [0, 0, 3]}), aovs=("normal",))
+    covered_normals = frame.normal[frame.coverage]
+    # A flat-shaded icosphere-3 shows at most its visible faces' normals: few distinct values.
+    assert len(np.unique(np.round(covered_normals, 9), axis=0)) <= sphere.triangles.shape[0] // 2
+
+
+def test_unknown_output_is_rejected(sphere):
+    with pytest.raises(polyshade.SceneError, match="unknown output"):
+        render_frame(sphere, _scene(), aovs=("albedo",))

@@ -8,7 +8,8 @@ R = 2 (N.L) N - L, or Blinn-Phong max(N.H, 0)^n with H = normalize(L + V). A lig
 N.L <= 0. All vectors are world space; N must be unit length and point to the side being lit (the
 caller flips it for a visible back face).
 
-`illuminate` is called per face (flat), per vertex (Gouraud) and per pixel (Phong). Its scene-wide
+`illuminate` is called per face (flat), per vertex (Gouraud) and per pixel (Phong), with the surface
+colour at that point (the material colour, or the mesh's vertex colours). Its scene-wide
 inputs are packed once per frame by `pack_lighting` into two float64 arrays so that kernels never
 see Python objects.
 """
@@ -19,12 +20,13 @@ from numba import njit, prange
 
 # Layout of the `material` vector.
 M_EYE = 0            # 0..2  eye position, world space
-M_AMBIENT = 3        # 3..5  ka * ambient * color: the ambient term, already multiplied out
-M_DIFFUSE = 6        # 6..8  kd * color
-M_KS = 9             # ks
-M_SHININESS = 10     # Phong exponent n
-M_BLINN = 11         # 1.0 for Blinn-Phong, 0.0 for Phong reflection
-M_SIZE = 12
+M_AMBIENT = 3        # 3..5  ka * ambient light colour (the surface colour multiplies it per point)
+M_KD = 6             # kd
+M_COLOR = 7          # 7..9  material colour (the surface colour where no vertex colours are used)
+M_KS = 10            # ks
+M_SHININESS = 11     # Phong exponent n
+M_BLINN = 12         # 1.0 for Blinn-Phong, 0.0 for Phong reflection
+M_SIZE = 13
 
 # Layout of one row of the `lights` array (n_lights, L_SIZE).
 L_POINT = 0          # 1.0 for a point light, 0.0 for a directional one
@@ -34,14 +36,20 @@ L_ATTEN = 7          # 7..9  kc, kl, kq (point lights; 1, 0, 0 = no attenuation)
 L_SIZE = 10
 
 
+def material_color(material):
+    """(1, 3) float64: the material colour as a one-row colour table for illuminate_points."""
+    return np.ascontiguousarray(material[M_COLOR:M_COLOR + 3].reshape(1, 3))
+
+
 def pack_lighting(scene, eye):
     """(material (M_SIZE,), lights (n, L_SIZE)) float64 arrays for the kernels, from a Scene."""
     mat = scene.material
     color = np.asarray(mat.color, dtype=np.float64)
     material = np.zeros(M_SIZE)
     material[M_EYE:M_EYE + 3] = eye
-    material[M_AMBIENT:M_AMBIENT + 3] = mat.ka * np.asarray(scene.ambient, dtype=np.float64) * color
-    material[M_DIFFUSE:M_DIFFUSE + 3] = mat.kd * color
+    material[M_AMBIENT:M_AMBIENT + 3] = mat.ka * np.asarray(scene.ambient, dtype=np.float64)
+    material[M_KD] = mat.kd
+    material[M_COLOR:M_COLOR + 3] = color
     material[M_KS] = mat.ks
     material[M_SHININESS] = mat.shininess
     material[M_BLINN] = 1.0 if scene.reflection == "blinn" else 0.0
@@ -60,11 +68,12 @@ def pack_lighting(scene, eye):
 
 
 @njit(cache=True)
-def illuminate(px, py, pz, nx, ny, nz, material, lights):
-    """Intensity (r, g, b), unclamped, at world point P with unit world normal N."""
-    r = material[M_AMBIENT]
-    g = material[M_AMBIENT + 1]
-    b = material[M_AMBIENT + 2]
+def illuminate(px, py, pz, nx, ny, nz, cr, cg, cb, material, lights):
+    """Intensity (r, g, b), unclamped, at world point P with unit world normal N and surface colour C."""
+    r = material[M_AMBIENT] * cr
+    g = material[M_AMBIENT + 1] * cg
+    b = material[M_AMBIENT + 2] * cb
+    kd = material[M_KD]
     ks = material[M_KS]
     shininess = material[M_SHININESS]
     blinn = material[M_BLINN] != 0.0
@@ -115,28 +124,33 @@ def illuminate(px, py, pz, nx, ny, nz, material, lights):
                 cos_spec = (two_ndl * nx - lx) * vx + (two_ndl * ny - ly) * vy + (two_ndl * nz - lz) * vz
             # max(cos, 0) ** n, with 0 ** 0 = 1 so that shininess 0 gives specular 1 (SPEC).
             spec = ks * math.pow(max(cos_spec, 0.0), shininess)
-        cr = lights[k, L_COLOR] * att
-        cg = lights[k, L_COLOR + 1] * att
-        cb = lights[k, L_COLOR + 2] * att
-        r += cr * (material[M_DIFFUSE] * n_dot_l + spec)
-        g += cg * (material[M_DIFFUSE + 1] * n_dot_l + spec)
-        b += cb * (material[M_DIFFUSE + 2] * n_dot_l + spec)
+        lr = lights[k, L_COLOR] * att
+        lg = lights[k, L_COLOR + 1] * att
+        lb = lights[k, L_COLOR + 2] * att
+        r += lr * (kd * n_dot_l * cr + spec)
+        g += lg * (kd * n_dot_l * cg + spec)
+        b += lb * (kd * n_dot_l * cb + spec)
     return r, g, b
 
 
 @njit(cache=True, parallel=True)
-def illuminate_points(positions, normals, flip, material, lights, clamp, out):
-    """Light many points: out[i] = illuminate(positions[i], normals[i] * (-1 if flip else 1)).
+def illuminate_points(positions, normals, colors, flip, material, lights, clamp, out):
+    """Light many points: out[i] = illuminate(positions[i], normals[i] * (-1 if flip else 1), colors[i]).
 
-    positions, normals: (k, 3) float64 world space, normals unit length. flip: light the other side
+    positions, normals: (k, 3) float64 world space, normals unit length. colors: (k, 3) surface
+    colour per point, or (1, 3): the same colour for every point. flip: light the other side
     (two-sided lighting of back faces). clamp: clamp each channel to [0, 1] (Gouraud's vertex
     intensities, SPEC). out: (k, 3) float64, written.
     """
     sign = -1.0 if flip else 1.0
+    # 0 for one shared colour row; int64 throughout (prange's index is unsigned, and unifying it
+    # with a literal 0 would make the index a float).
+    color_step = np.int64(1) if colors.shape[0] > 1 else np.int64(0)
     for i in prange(positions.shape[0]):
+        c = np.int64(i) * color_step
         r, g, b = illuminate(positions[i, 0], positions[i, 1], positions[i, 2],
                              sign * normals[i, 0], sign * normals[i, 1], sign * normals[i, 2],
-                             material, lights)
+                             colors[c, 0], colors[c, 1], colors[c, 2], material, lights)
         if clamp:
             r = min(max(r, 0.0), 1.0)
             g = min(max(g, 0.0), 1.0)

@@ -23,12 +23,15 @@ RESOLVE_PHONG = 3      # phong: the illumination model at the interpolated norma
 
 
 @njit(cache=True, parallel=True)
-def resolve(how, tri_id, gbuf, colors, draw_face, draw_facing, face_normals, material, lights, background, out):
+def resolve(how, tri_id, gbuf, copy_from, normal_at, position_at, color_at, colors, draw_face, draw_facing,
+            face_normals, material, lights, background, out):
     """Write every pixel's linear RGB intensity once: background, or the visible surface's colour.
 
     how: RESOLVE_* code. tri_id: (H, W) int32 draw-list index or -1. gbuf: (H, W, C) float64 channels
-    of the visible surface (gouraud: RGB; phong: world-space normal (not unit) then position).
-    colors: (T, 3) per draw triangle for RESOLVE_TABLE, (1, 3) the constant for RESOLVE_CONSTANT.
+    of the visible surface; copy_from / normal_at / position_at / color_at: where the RGB to copy,
+    the world-space normal (not unit), the world position and the surface colour sit in a pixel's
+    channels (-1: not there; Phong then uses the material colour).
+    colors: (T, 3) per draw triangle for RESOLVE_TABLE; row 0 is the material colour otherwise.
     draw_face: (T,) source face of each draw triangle; draw_facing: (T,) +1 / -1, a visible back
     face is lit with its normal flipped; face_normals: (m, 3) unit world space, the fallback of an
     interpolated normal too short to normalise (SPEC). background: (3,). out: (H, W, 3) float64.
@@ -42,14 +45,20 @@ def resolve(how, tri_id, gbuf, colors, draw_face, draw_facing, face_normals, mat
                 out[row, i, 1] = background[1]
                 out[row, i, 2] = background[2]
             elif how == RESOLVE_PHONG:
-                r, g, b = _shade_pixel(gbuf, row, i, t, draw_face, draw_facing, face_normals, material, lights)
+                nx, ny, nz = surface_normal(gbuf, row, i, normal_at, t, draw_face, draw_facing, face_normals)
+                if color_at >= 0:
+                    cr, cg, cb = gbuf[row, i, color_at], gbuf[row, i, color_at + 1], gbuf[row, i, color_at + 2]
+                else:
+                    cr, cg, cb = colors[0, 0], colors[0, 1], colors[0, 2]
+                r, g, b = illuminate(gbuf[row, i, position_at], gbuf[row, i, position_at + 1],
+                                     gbuf[row, i, position_at + 2], nx, ny, nz, cr, cg, cb, material, lights)
                 out[row, i, 0] = r
                 out[row, i, 1] = g
                 out[row, i, 2] = b
             elif how == RESOLVE_COPY:
-                out[row, i, 0] = gbuf[row, i, 0]
-                out[row, i, 1] = gbuf[row, i, 1]
-                out[row, i, 2] = gbuf[row, i, 2]
+                out[row, i, 0] = gbuf[row, i, copy_from]
+                out[row, i, 1] = gbuf[row, i, copy_from + 1]
+                out[row, i, 2] = gbuf[row, i, copy_from + 2]
             else:
                 k = t if how == RESOLVE_TABLE else 0
                 out[row, i, 0] = colors[k, 0]
@@ -58,12 +67,18 @@ def resolve(how, tri_id, gbuf, colors, draw_face, draw_facing, face_normals, mat
 
 
 @njit(cache=True)
-def _shade_pixel(gbuf, row, i, t, draw_face, draw_facing, face_normals, material, lights):
-    """Phong shading of one pixel: renormalised interpolated normal (face normal if too short)."""
-    nx = gbuf[row, i, 0]
-    ny = gbuf[row, i, 1]
-    nz = gbuf[row, i, 2]
-    length = math.sqrt(nx * nx + ny * ny + nz * nz)
+def surface_normal(gbuf, row, i, normal_at, t, draw_face, draw_facing, face_normals):
+    """Unit world-space normal of the surface seen at pixel (i, row), drawn by draw triangle t.
+
+    The interpolated normal at gbuf[row, i, normal_at:+3], renormalised; the face normal where it is
+    too short to normalise or not interpolated (normal_at < 0, flat shading); flipped on a back face.
+    """
+    length = 0.0
+    if normal_at >= 0:
+        nx = gbuf[row, i, normal_at]
+        ny = gbuf[row, i, normal_at + 1]
+        nz = gbuf[row, i, normal_at + 2]
+        length = math.sqrt(nx * nx + ny * ny + nz * nz)
     if length < MIN_NORMAL_LENGTH:
         f = draw_face[t]
         nx = face_normals[f, 0]
@@ -74,7 +89,23 @@ def _shade_pixel(gbuf, row, i, t, draw_face, draw_facing, face_normals, material
         ny /= length
         nz /= length
     if draw_facing[t] < 0:
-        nx = -nx
-        ny = -ny
-        nz = -nz
-    return illuminate(gbuf[row, i, 3], gbuf[row, i, 4], gbuf[row, i, 5], nx, ny, nz, material, lights)
+        return -nx, -ny, -nz
+    return nx, ny, nz
+
+
+@njit(cache=True, parallel=True)
+def surface_normals(tri_id, gbuf, normal_at, draw_face, draw_facing, face_normals, out):
+    """The normal output: out (H, W, 3) = surface_normal at every covered pixel, zeros elsewhere."""
+    height, width = tri_id.shape
+    for row in prange(height):
+        for i in range(width):
+            t = tri_id[row, i]
+            if t < 0:
+                out[row, i, 0] = 0.0
+                out[row, i, 1] = 0.0
+                out[row, i, 2] = 0.0
+            else:
+                nx, ny, nz = surface_normal(gbuf, row, i, normal_at, t, draw_face, draw_facing, face_normals)
+                out[row, i, 0] = nx
+                out[row, i, 1] = ny
+                out[row, i, 2] = nz
