@@ -15,6 +15,7 @@ from .errors import MeshError, SceneError
 from .image import to_output
 from .kernels import clip as clip_kernels
 from .kernels.edgewalk import rasterize
+from .kernels.lines import draw_wireframe
 from .kernels.lighting import illuminate_points, material_color, pack_lighting
 from .kernels import shade as shade_kernels
 from .scene import resolve_camera
@@ -237,6 +238,9 @@ def render_frame(mesh, scene, threads=None, aovs=()):
     shade_kernels.resolve(how, tri_id, gbuf, layout.copy_from, layout.normal, layout.position, layout.color,
                           colors, draw_face, draw_facing, shading.face_normals, material, lights,
                           np.asarray(scene.background, dtype=np.float64), intensity)
+    if scene.wireframe:
+        draw_wireframe(screen, extra_screen, draw_tris, depth, np.asarray(scene.wireframe_color, dtype=np.float64),
+                       float(scene.wireframe_width), intensity)
     normal = None
     if "normal" in aovs:
         normal = np.empty((height, width, 3))

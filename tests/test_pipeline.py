@@ -182,3 +182,33 @@ def test_flat_normal_output_is_the_face_normal(sphere):
 def test_unknown_output_is_rejected(sphere):
     with pytest.raises(polyshade.SceneError, match="unknown output"):
         render_frame(sphere, _scene(), aovs=("albedo",))
+
+
+def test_wireframe_shows_visible_edges_and_hides_hidden_ones():
+    # A front quad (z = 0) split along one diagonal, hiding a back quad (z = -1) split along the other.
+    front = [[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]]
+    back = [[-0.8, -0.8, -1], [0.8, -0.8, -1], [0.8, 0.8, -1], [-0.8, 0.8, -1]]
+    mesh = Mesh.from_arrays(np.array(front + back, float),
+                            np.array([[0, 1, 2], [0, 2, 3], [4, 5, 7], [5, 6, 7]]))
+    green = (0.0, 1.0, 0.0)
+    scene = _scene("none", size=(101, 101), camera={"eye": [0, 0, 3]}, material={"color": [1.0, 0.0, 0.0]},
+                   wireframe=True, wireframe_color=list(green))
+    frame = render_frame(mesh, scene)
+    lines = np.all(frame.intensity == green, axis=-1)
+    plain = render_frame(mesh, scene.with_overrides(wireframe=False))
+    assert np.array_equal(frame.coverage, plain.coverage)     # the overlay does not change coverage
+    rows, cols = np.nonzero(frame.coverage)
+    r0, r1, c0, c1 = rows.min(), rows.max(), cols.min(), cols.max()
+    size = r1 - r0
+    near = lambda r, c: lines[r - 1:r + 2, c - 1:c + 2].any()  # noqa: E731
+    ks = range(size // 8, size - size // 8)
+    # The front diagonal (bottom-left to top-right in the image) is drawn ...
+    assert all(near(r1 - k, c0 + k) for k in ks)
+    # ... the back quad's diagonal (top-left to bottom-right), hidden behind the front one, is not
+    # (away from the centre, where the two diagonals cross).
+    hidden = [k for k in ks if abs(k - size // 2) > 3]
+    assert not any(lines[r0 + k, c0 + k] for k in hidden)
+    # The silhouette is drawn, within a pixel of the outermost covered pixels of the middle row.
+    row = (r0 + r1) // 2
+    middle = np.flatnonzero(frame.coverage[row])
+    assert near(row, middle[0]) and near(row, middle[-1])
