@@ -3,6 +3,7 @@
 Pure-Python orchestration over the kernels in polyshade.kernels; every array handed to a kernel is
 C-contiguous float64 / int32 / int8 / uint8 so that each kernel compiles exactly once.
 """
+import threading
 import time
 import weakref
 from dataclasses import dataclass, field
@@ -121,6 +122,22 @@ def _vertex_channels(layout, shading, surface_colors, two_sided, material, light
     return channels, channels
 
 
+# The raster stage's triangle-id buffer and G-buffer, kept between frames of the same size: a fresh
+# 100 MB G-buffer costs more in first-touch page faults than the rasterizer spends filling it.
+# Thread-local, so renders in several threads (the explorer's server) never share them. They never
+# leave render_frame: the Frame gets fresh arrays.
+_scratch = threading.local()
+
+
+def _scratch_buffers(height, width, n_channels):
+    """(tri_id (H, W) int32, gbuf (H, W, C) float64), reused while the size stays the same."""
+    key = (height, width, n_channels)
+    if getattr(_scratch, "key", None) != key:
+        _scratch.key = key
+        _scratch.buffers = (np.empty((height, width), np.int32), np.empty((height, width, n_channels)))
+    return _scratch.buffers
+
+
 AOVS = ("normal",)
 
 
@@ -153,22 +170,22 @@ def render_frame(mesh, scene, threads=None, aovs=()):
     # 2. vertex stage: clip-space positions.
     vp = view_projection(camera, width, height)
     clip = np.empty((n_vertices, 4))
-    np.matmul(positions, vp[:, :3].T, out=clip)
-    clip += vp[:, 3]
     screen = np.empty((n_vertices, 4))
+    fixed = np.empty((n_vertices, 2), np.int64)
     outcode = np.empty(n_vertices, np.uint8)
     gx, gy = clip_kernels.guard_factors(width, height)
-    clip_kernels.project_vertices(clip, width, height, gx, gy, screen, outcode)
+    clip_kernels.project_vertices(positions, vp, width, height, gx, gy, clip, screen, fixed, outcode)
     timer.lap("transform")
 
     # 3. triangle stage: cull, clip, draw list.
     n_faces = triangles.shape[0]
     status = np.empty(n_faces, np.int8)
     facing = np.empty(n_faces, np.int8)
-    clip_kernels.classify_triangles(clip, screen, outcode, triangles, cull_back, width, height, status, facing)
+    clip_kernels.classify_triangles(clip, fixed, outcode, triangles, cull_back, width, height, status, facing)
     clipped = np.flatnonzero(status == clip_kernels.ST_CLIP).astype(np.int64)
     n_clip = clipped.shape[0]
     extra_screen = np.empty((clip_kernels.MAX_POLY * n_clip, 4))
+    extra_fixed = np.empty((clip_kernels.MAX_POLY * n_clip, 2), np.int64)
     extra_weights = np.empty((clip_kernels.MAX_POLY * n_clip, 3))
     extra_source = np.empty(clip_kernels.MAX_POLY * n_clip, np.int64)
     piece_count = np.zeros(n_clip, np.int64)
@@ -177,8 +194,9 @@ def render_frame(mesh, scene, threads=None, aovs=()):
     if n_clip:
         n_extra, n_pieces = clip_kernels.clip_triangles(
             clip, triangles, clipped, scene.perspective_correct, width, height, gx, gy,
-            extra_screen, extra_weights, extra_source, piece_count, pieces)
+            extra_screen, extra_fixed, extra_weights, extra_source, piece_count, pieces)
     extra_screen = extra_screen[:n_extra]
+    extra_fixed = extra_fixed[:n_extra]
     extra_weights = extra_weights[:n_extra]
     extra_source = extra_source[:n_extra]
     counts = (status == clip_kernels.ST_DRAW).astype(np.int64)
@@ -215,12 +233,12 @@ def render_frame(mesh, scene, threads=None, aovs=()):
 
     # 4. raster stage.
     n_bands = max(1, min(numba.get_num_threads(), height))
-    depth = np.full((height, width), np.inf)
-    tri_id = np.full((height, width), -1, np.int32)
-    gbuf = np.empty((height, width, n_channels))
+    depth = np.empty((height, width))
+    tri_id, gbuf = _scratch_buffers(height, width, n_channels)
     counters = np.zeros((n_bands, 2), np.int64)
-    rasterize(screen, extra_screen, channels, channels_back, extra_channels, extra_channels_back,
-              draw_tris, draw_facing, scene.perspective_correct, n_bands, depth, tri_id, gbuf, counters)
+    rasterize(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels,
+              extra_channels_back, draw_tris, draw_facing, scene.perspective_correct, n_bands,
+              depth, tri_id, gbuf, counters)
     timer.lap("raster")
 
     # 5. shade stage: every pixel written once.

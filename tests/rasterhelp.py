@@ -28,8 +28,10 @@ def raster(xy, tris, width, height, z=None, inv_w=None, channels=None, perspecti
     tri_id = np.full((height, width), -1, np.int32)
     gbuf = np.zeros((height, width, n_channels))
     counters = np.zeros((n_bands, 2), np.int64)
-    rasterize(screen, np.zeros((0, 4)), channels, channels_back, np.zeros((0, n_channels)),
-              np.zeros((0, n_channels)), tris, facing, perspective, n_bands, depth, tri_id, gbuf, counters)
+    fixed = snap_np(xy)
+    rasterize(screen, fixed, np.zeros((0, 4)), np.zeros((0, 2), np.int64), channels, channels_back,
+              np.zeros((0, n_channels)), np.zeros((0, n_channels)), tris, facing, perspective, n_bands,
+              depth, tri_id, gbuf, counters)
     return depth, tri_id, gbuf, counters
 
 

@@ -51,19 +51,28 @@ def guard_factors(width, height):
 
 
 @njit(cache=True, parallel=True)
-def project_vertices(clip, width, height, gx, gy, screen, outcode):
-    """Divide by w and apply the viewport, for vertices that have a valid projection.
+def project_vertices(positions, view_projection, width, height, gx, gy, clip, screen, fixed, outcode):
+    """Transform to clip space, divide by w, apply the viewport and snap, in one pass.
 
-    clip: (k, 4) float64 clip-space positions. screen: (k, 4) float64 output
-    [x_screen, y_screen (pixels, row 0 at the top), z_ndc, 1 / w]. outcode: (k,) uint8 output.
-    Vertices in front of the near plane or outside the guard band get screen = 0 (never used:
-    their triangles go to the clipper).
+    positions: (k, 3) float64 world space; view_projection: (4, 4) world-to-clip. Outputs: clip
+    (k, 4) clip-space positions; screen (k, 4) [x_screen, y_screen (pixels, row 0 at the top),
+    z_ndc, 1 / w]; fixed (k, 2) int64 the screen position snapped to the sub-pixel grid; outcode
+    (k,) uint8. Vertices in front of the near plane or outside the guard band get screen = 0 and
+    fixed = 0 (never used: their triangles go to the clipper).
     """
-    for v in prange(clip.shape[0]):
-        x = clip[v, 0]
-        y = clip[v, 1]
-        z = clip[v, 2]
-        w = clip[v, 3]
+    m = view_projection
+    for v in prange(positions.shape[0]):
+        px = positions[v, 0]
+        py = positions[v, 1]
+        pz = positions[v, 2]
+        x = m[0, 0] * px + m[0, 1] * py + m[0, 2] * pz + m[0, 3]
+        y = m[1, 0] * px + m[1, 1] * py + m[1, 2] * pz + m[1, 3]
+        z = m[2, 0] * px + m[2, 1] * py + m[2, 2] * pz + m[2, 3]
+        w = m[3, 0] * px + m[3, 1] * py + m[3, 2] * pz + m[3, 3]
+        clip[v, 0] = x
+        clip[v, 1] = y
+        clip[v, 2] = z
+        clip[v, 3] = w
         code = 0
         if z < -w or not w > 0.0:
             code |= OUT_NEAR
@@ -84,12 +93,18 @@ def project_vertices(clip, width, height, gx, gy, screen, outcode):
             screen[v, 1] = 0.0
             screen[v, 2] = 0.0
             screen[v, 3] = 0.0
+            fixed[v, 0] = 0
+            fixed[v, 1] = 0
         else:
             inv_w = 1.0 / w
-            screen[v, 0] = (x * inv_w + 1.0) * 0.5 * width
-            screen[v, 1] = (1.0 - y * inv_w) * 0.5 * height
+            sx = (x * inv_w + 1.0) * 0.5 * width
+            sy = (1.0 - y * inv_w) * 0.5 * height
+            screen[v, 0] = sx
+            screen[v, 1] = sy
             screen[v, 2] = z * inv_w
             screen[v, 3] = inv_w
+            fixed[v, 0] = snap(sx)
+            fixed[v, 1] = snap(sy)
         outcode[v] = code
 
 
@@ -107,7 +122,7 @@ def facing_det(clip, a, b, c):
 
 
 @njit(cache=True, parallel=True)
-def classify_triangles(clip, screen, outcode, triangles, cull_back, width, height, status, facing):
+def classify_triangles(clip, fixed, outcode, triangles, cull_back, width, height, status, facing):
     """Decide per triangle: outside, back-face culled, edge-on, no pixel, drawn, or clipped.
 
     triangles: (m, 3) int32. cull_back: drop back faces. status: (m,) int8 output (ST_* codes).
@@ -134,12 +149,12 @@ def classify_triangles(clip, screen, outcode, triangles, cull_back, width, heigh
             status[f] = ST_CLIP
             continue
         # Reject a triangle whose bounding box holds no pixel centre inside the image.
-        xa = snap(screen[a, 0])
-        xb = snap(screen[b, 0])
-        xc = snap(screen[c, 0])
-        ya = snap(screen[a, 1])
-        yb = snap(screen[b, 1])
-        yc = snap(screen[c, 1])
+        xa = fixed[a, 0]
+        xb = fixed[b, 0]
+        xc = fixed[c, 0]
+        ya = fixed[a, 1]
+        yb = fixed[b, 1]
+        yc = fixed[c, 1]
         col0 = max(ceil_div(min(xa, min(xb, xc)) - HALF, SUBPIXEL), 0)
         col1 = min(ceil_div(max(xa, max(xb, xc)) - HALF, SUBPIXEL), width)
         row0 = max(ceil_div(min(ya, min(yb, yc)) - HALF, SUBPIXEL), 0)
@@ -247,12 +262,13 @@ def _screen_weights(clip, a, b, c, p, fallback, out):
 
 @njit(cache=True)
 def clip_triangles(clip, triangles, faces, perspective, width, height, gx, gy,
-                   extra_screen, extra_weights, extra_source, piece_count, pieces):
+                   extra_screen, extra_fixed, extra_weights, extra_source, piece_count, pieces):
     """Clip the triangles `faces` (indices into `triangles`) and emit their pieces.
 
     For each clipped face i: piece_count[i] pieces, written as rows pieces[offset:offset+count]
     of local polygon vertex numbers turned into extra-vertex indices (relative to the extra arrays).
-    extra_screen (E, 4): [x_screen, y_screen, z_ndc, 1/w] of each new vertex; extra_weights (E, 3):
+    extra_screen (E, 4): [x_screen, y_screen, z_ndc, 1/w] of each new vertex, extra_fixed (E, 2) its
+    snapped screen position; extra_weights (E, 3):
     weights on the source triangle's vertices for interpolating per-vertex quantities
     (clip-space weights when perspective, screen-space affine weights otherwise);
     extra_source (E,): the source face. Capacities: E >= MAX_POLY * len(faces),
@@ -280,6 +296,8 @@ def clip_triangles(clip, triangles, faces, perspective, width, height, gx, gy,
             extra_screen[n_extra, 1] = (1.0 - poly[v, 1] * inv_w) * 0.5 * height
             extra_screen[n_extra, 2] = poly[v, 2] * inv_w
             extra_screen[n_extra, 3] = inv_w
+            extra_fixed[n_extra, 0] = snap(extra_screen[n_extra, 0])
+            extra_fixed[n_extra, 1] = snap(extra_screen[n_extra, 1])
             if perspective:
                 extra_weights[n_extra, :] = weights[v, :]
             else:

@@ -126,19 +126,21 @@ def _fetch(v, n_mesh, screen, extra_screen, col):
 
 
 @njit(cache=True, parallel=True)
-def rasterize(screen, extra_screen, channels, channels_back, extra_channels, extra_channels_back,
-              draw_tris, draw_facing, perspective, n_bands, depth, tri_id, gbuf, counters):
+def rasterize(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels,
+              extra_channels_back, draw_tris, draw_facing, perspective, n_bands, depth, tri_id, gbuf, counters):
     """Rasterize the draw list into the depth buffer, triangle-id buffer and channel buffer.
 
-    screen: (k, 4) float64 [x_screen, y_screen, z_ndc, 1/w] of the mesh vertices; extra_screen:
-    (e, 4) the same for the clipper's vertices (draw_tris index k + i means extra vertex i).
+    screen: (k, 4) float64 [x_screen, y_screen, z_ndc, 1/w] of the mesh vertices, fixed: (k, 2) int64
+    their snapped screen positions; extra_screen (e, 4), extra_fixed (e, 2): the same for the
+    clipper's vertices (draw_tris index k + i means extra vertex i).
     channels / channels_back: (k, C) float64 per-vertex values for front / back facing triangles
     (the same array when the side does not matter); extra_channels(_back): (e, C).
     draw_tris: (T, 3) int32; draw_facing: (T,) int8 (+1 front, -1 back).
     perspective: interpolate perspective-correctly (else linearly in screen space).
-    depth: (H, W) float64, initialised to +inf; tri_id: (H, W) int32, initialised to -1, gets the
-    draw-list index of the visible triangle; gbuf: (H, W, C) float64, gets the interpolated channels
-    of the visible triangle. counters: (n_bands, 2) int64, zeroed: samples covered, samples that
+    depth: (H, W) float64, set to +inf and then the depth of the visible surface; tri_id: (H, W)
+    int32, set to -1 and then the draw-list index of the visible triangle (each band initialises
+    its own rows: no separate pass over the frame); gbuf: (H, W, C) float64, gets the interpolated
+    channels of the visible triangle (untouched where tri_id is -1). counters: (n_bands, 2) int64, zeroed: samples covered, samples that
     passed the depth test.
     """
     height, width = depth.shape
@@ -150,6 +152,10 @@ def rasterize(screen, extra_screen, channels, channels_back, extra_channels, ext
     for band in prange(n_bands):
         row_lo = band * height // n_bands
         row_hi = (band + 1) * height // n_bands
+        for row in range(row_lo, row_hi):
+            for i in range(width):
+                depth[row, i] = np.inf
+                tri_id[row, i] = -1
         xs = np.empty(3, np.int64)
         ys = np.empty(3, np.int64)
         order = np.empty(3, np.int64)
@@ -161,8 +167,12 @@ def rasterize(screen, extra_screen, channels, channels_back, extra_channels, ext
         for t in range(draw_tris.shape[0]):
             for c in range(3):
                 v = draw_tris[t, c]
-                xs[c] = snap(_fetch(v, n_mesh, screen, extra_screen, 0))
-                ys[c] = snap(_fetch(v, n_mesh, screen, extra_screen, 1))
+                if v < n_mesh:
+                    xs[c] = fixed[v, 0]
+                    ys[c] = fixed[v, 1]
+                else:
+                    xs[c] = extra_fixed[v - n_mesh, 0]
+                    ys[c] = extra_fixed[v - n_mesh, 1]
             # Sort the three corners by y (a tiny fixed network; ties keep their order).
             order[0], order[1], order[2] = 0, 1, 2
             if ys[order[1]] < ys[order[0]]:
