@@ -22,7 +22,7 @@ _EXPORTS = {
     "write_image": "image",
     "default_mesh_path": "data",
     "PolyshadeError": "errors", "SceneError": "errors", "SceneFileError": "errors",
-    "MeshError": "errors", "OutputError": "errors",
+    "MeshError": "errors", "OutputError": "errors", "ImageFileError": "errors",
 }
 
 __all__ = sorted(_EXPORTS) + ["__version__"]

@@ -8,7 +8,8 @@ caught there, so any other exception is a bug.
 Exit codes (the one place they are defined):
 
     0  success
-    1  a file could not be read, parsed, rendered or written (MeshError, SceneFileError, OutputError)
+    1  a file could not be read, parsed, rendered or written (MeshError, SceneFileError, OutputError,
+       ImageFileError)
     2  a bad option or scene value (SceneError), or a usage error caught by click itself
 """
 
@@ -35,3 +36,7 @@ class MeshError(PolyshadeError):
 
 class OutputError(PolyshadeError):
     """An output that cannot be written: unknown extension, unwritable folder, ..."""
+
+
+class ImageFileError(PolyshadeError):
+    """An image that cannot be read or compared (missing, unknown format, unreadable, other size)."""

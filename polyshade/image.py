@@ -5,7 +5,6 @@ gamma unless srgb; uncovered pixels take the background; alpha is 255 where cove
 float output keeps I unclamped and unquantised.
 """
 import os
-import tempfile
 
 import numpy as np
 
@@ -100,24 +99,10 @@ def encode(image, path):
 
 
 def write_image(path, image):
-    """Write `image` to `path` atomically: a temporary file beside it, then os.replace.
+    """Write `image` to `path` atomically (polyshade.atomic): whole or not at all.
 
     A failure leaves no partial file behind; the error is an OutputError naming the path.
     """
-    path = str(path)
-    data = encode(image, path)
-    folder = os.path.dirname(os.path.abspath(path))
-    try:
-        fd, tmp = tempfile.mkstemp(prefix=".polyshade-", suffix=".tmp", dir=folder)
-    except OSError as exc:
-        raise OutputError(f"{path}: cannot write: {exc.strerror}") from None
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600 files; give the output the usual mode
-        os.replace(tmp, path)
-    except OSError as exc:
-        os.unlink(tmp) if os.path.exists(tmp) else None
-        raise OutputError(f"{path}: cannot write: {exc.strerror}") from None
+    from .atomic import write_bytes
+
+    write_bytes(str(path), encode(image, path))

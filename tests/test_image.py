@@ -222,11 +222,13 @@ def test_failing_encode_leaves_nothing(tmp_path, monkeypatch, error):
 
 
 def test_failing_file_write_leaves_no_temp_file(tmp_path, monkeypatch):
-    real_fdopen = os.fdopen
+    import polyshade.atomic
 
     class FullDisk:
-        def __init__(self, fd, mode):
-            self.file = real_fdopen(fd, mode)
+        """A file whose write fails half-way, as on a full disk."""
+
+        def __init__(self, path, mode):
+            self.file = open(path, mode)
 
         def __enter__(self):
             return self
@@ -238,7 +240,8 @@ def test_failing_file_write_leaves_no_temp_file(tmp_path, monkeypatch):
             self.file.write(data[:10])
             raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr(os, "fdopen", FullDisk)
+    # The atomic writer opens its temporary file with open(); a module global shadows the builtin.
+    monkeypatch.setattr(polyshade.atomic, "open", FullDisk, raising=False)
     with pytest.raises(OutputError, match="No space left"):
         write_image(tmp_path / "out.png", _test_image())
     assert os.listdir(tmp_path) == []

@@ -25,10 +25,19 @@ def main():
       polyshade render model.obj --mode phong -o model.png
       polyshade render --scene scene.json -o out.png
       polyshade render -o sphere.png            (the bundled icosphere)
+      polyshade compare model.obj -o grid.png   (none, flat, gouraud, phong side by side)
+      polyshade turntable model.obj -o spin.gif
+      polyshade info model.obj
+      polyshade diff golden.png new.png --max-error 0.5
     """
 
 
 # Each command lives in its own module; add a new one here.
+from .compare import compare  # noqa: E402
+from .diff import diff  # noqa: E402
+from .info import info  # noqa: E402
 from .render import render  # noqa: E402
+from .turntable import turntable  # noqa: E402
 
-main.add_command(render)
+for _command in (render, compare, turntable, info, diff):
+    main.add_command(_command)

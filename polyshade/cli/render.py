@@ -1,111 +1,126 @@
-"""`polyshade render`: one mesh to one image."""
+"""`polyshade render`: one mesh to one image (and, on request, its depth, normals and coverage)."""
 import os
 
 import click
 
-from ._common import MODES, fail_cleanly, report
+from ._common import fail_cleanly, report
+from .options import scene_from_options, scene_options, threads_option
 
 
 @click.command()
 @click.argument("model", required=False, metavar="[MODEL]")
 @click.option("-o", "--output", metavar="PATH",
-              help="Output file: .png .jpg .bmp .tif, or .npy for float intensities. "
-                   "Default: the model's name with .png, in the current folder.")
-@click.option("--scene", "scene_file", metavar="FILE",
-              help="Scene file (JSON or TOML, SPEC.md); its 'mesh' is used when MODEL is not given. "
-                   "Options below override it.")
-@click.option("--mode", type=click.Choice(MODES), help="Shading method. [default: phong]")
-@click.option("--size", metavar="WxH", help="Image size in pixels. [default: 800x600]")
-@click.option("--light", "lights", multiple=True, metavar="SPEC",
-              help="A light, replacing the scene's lights; repeat for several. "
-                   "directional:DX,DY,DZ[:R,G,B] (direction towards the light) or "
-                   "point:X,Y,Z[:R,G,B][:KC,KL,KQ]. [default: directional:-1,1,1]")
-@click.option("--color", metavar="R,G,B", help="Material colour, linear RGB in [0, 1] or #rrggbb. [default: 0.9,0.5,0.2]")
-@click.option("--ka", type=float, help="Ambient coefficient. [default: 0.2]")
-@click.option("--kd", type=float, help="Diffuse coefficient. [default: 0.7]")
-@click.option("--ks", type=float, help="Specular coefficient. [default: 0.5]")
-@click.option("--shininess", type=float, help="Specular exponent. [default: 32]")
-@click.option("--reflection", type=click.Choice(("phong", "blinn")), help="Specular model. [default: phong]")
-@click.option("--ambient", metavar="R,G,B", help="Ambient light colour. [default: 1,1,1]")
-@click.option("--eye", metavar="X,Y,Z", help="Camera position (world space). Default: auto-framing.")
-@click.option("--target", metavar="X,Y,Z", help="Point the camera looks at. [default: 0,0,0 with --eye]")
-@click.option("--up", metavar="X,Y,Z", help="Camera up direction. [default: 0,1,0]")
-@click.option("--fov", "fov_y", type=float, help="Vertical field of view in degrees. [default: 45]")
-@click.option("--near", type=float, help="Near clip plane distance.")
-@click.option("--far", type=float, help="Far clip plane distance.")
-@click.option("--cull", type=click.Choice(("auto", "back", "none")),
-              help="Back-face culling; auto culls closed meshes and lights open ones two-sided. [default: auto]")
-@click.option("--normals", type=click.Choice(("mean", "area", "angle", "file")),
-              help="Vertex normals: mean of face normals, area- or angle-weighted, or the file's. [default: mean]")
-@click.option("--crease-angle", type=float, metavar="DEG",
-              help="Faces meeting at more than this angle keep separate normals (sharp edges). [default: off]")
-@click.option("--screen-space", is_flag=True, default=None,
-              help="Interpolate linearly in screen space (the lecture's method) instead of perspective-correctly.")
-@click.option("--background", metavar="R,G,B", help="Background colour. [default: 0,0,0]")
-@click.option("--srgb", is_flag=True, default=None, help="Apply the sRGB transfer function before quantising.")
+              help="Output file: .png .jpg .bmp .tif, or .npy for float intensities; '-' writes PNG to "
+                   "stdout. Default: the model's name with .png, in the current folder.")
+@scene_options(mode=True)
 @click.option("--alpha", is_flag=True, help="Write an alpha channel (255 where covered); .png, .tif or .npy.")
-@click.option("--threads", type=click.IntRange(min=1), help="Threads to render with. [default: all cores]")
+@click.option("--ssaa", type=click.IntRange(1, 16), metavar="N",
+              help="Supersampling anti-aliasing: render N x N samples per pixel and average them "
+                   "(box filter); with --alpha, edge pixels get fractional alpha. [default: 1, off]")
+@click.option("--aov", "aovs", metavar="LIST",
+              help="Extra outputs beside the image, comma-separated: depth (16-bit PNG, (z_ndc+1)/2 * 65535), "
+                   "normal (RGB = n*0.5+0.5), coverage (8-bit mask). OUT.png gives OUT.depth.png ...; "
+                   "OUT.npy gives float .npy files.")
+@click.option("--dump-scene", is_flag=True,
+              help="Print the effective scene (flags applied, camera resolved) as JSON on stdout and exit "
+                   "without rendering; 'render --scene' of it gives the same image.")
+@threads_option
 @click.option("--stats", is_flag=True, help="Print triangle and pixel counts and time per stage.")
 @click.option("-v", "--verbose", is_flag=True, help="Print the camera chosen (reusable in a scene file), counts and timings.")
 @fail_cleanly
-def render(model, output, scene_file, mode, size, lights, color, ka, kd, ks, shininess, reflection,
-           ambient, eye, target, up, fov_y, near, far, cull, normals, crease_angle, screen_space,
-           background, srgb, alpha, threads, stats, verbose):
+def render(model, output, alpha, ssaa, aovs, dump_scene, threads, stats, verbose, **opts):
     """Render MODEL (OBJ or PLY) to an image.
 
     Without MODEL the scene file's mesh is rendered, and without either the
-    bundled icosphere. Defaults follow SPEC.md.
+    bundled icosphere. Defaults follow SPEC.md. Messages go to stderr; stdout
+    only carries data (-o -, --dump-scene).
+
+    \b
+    Examples:
+      polyshade render model.obj -o model.png
+      polyshade render model.obj --mode gouraud --size 1280x720 --ssaa 4 -o aa.png
+      polyshade render model.ply --color vertex --wireframe -o wire.png
+      polyshade render model.obj --aov depth,normal -o out.png   (out.depth.png, out.normal.png)
+      polyshade render model.obj -o - | display                  (PNG on stdout)
+      polyshade render model.obj --eye 2,1,3 --dump-scene > s.json && polyshade render --scene s.json
     """
     import json
     import time
 
-    from .. import data, image, pipeline
-    from ..mesh import load_mesh
-    from ..scene import load_scene, parse_color, parse_light, parse_size, parse_vector
+    from .. import image
+    from ..aov import aov_path, encode_aov, parse_aovs
+    from ..atomic import write_all
+    from ..errors import SceneError
+    from ..supersample import check_factor, render_filtered, to_output
 
     started = time.perf_counter()
-    scene = load_scene(scene_file)
-    overrides = {
-        "mode": mode, "ka": ka, "kd": kd, "ks": ks, "shininess": shininess, "reflection": reflection,
-        "fov_y": fov_y, "near": near, "far": far, "cull": cull, "normals": normals,
-        "crease_angle": crease_angle, "srgb": srgb,
-        "perspective_correct": False if screen_space else None,
-        "color": parse_color(color, key="--color") if color else None,
-        "ambient": parse_color(ambient, key="--ambient") if ambient else None,
-        "background": parse_color(background, key="--background") if background else None,
-        "eye": parse_vector(eye, key="--eye") if eye else None,
-        "target": parse_vector(target, key="--target") if target else None,
-        "up": parse_vector(up, key="--up") if up else None,
-        "lights": tuple(parse_light(text, key="--light") for text in lights) if lights else None,
-    }
-    if size:
-        overrides["width"], overrides["height"] = parse_size(size, key="--size")
-    scene = scene.with_overrides(**overrides)
+    scene = scene_from_options(opts)
+    factor = ssaa or 1
+    check_factor(factor, scene)
+    aov_names = parse_aovs(aovs) if aovs is not None else ()
+    to_stdout = output == "-"
+    if to_stdout and aov_names and not dump_scene:
+        raise SceneError("--aov writes files beside the output; it cannot be used with -o - (stdout)")
 
-    mesh_path = model or scene.mesh or data.default_mesh_path()
-    if output is None:
-        output = os.path.splitext(os.path.basename(mesh_path))[0] + ".png"
-    image.check_writable(output)
-    kind = image.output_kind(output)
+    if not dump_scene:
+        if output is None:
+            mesh_name = model or scene.mesh or _default_mesh()
+            output = os.path.splitext(os.path.basename(mesh_name))[0] + ".png"
+        if not to_stdout:
+            image.check_writable(output)
+            for name in aov_names:
+                image.check_writable(aov_path(output, name))
+    kind = "image" if to_stdout or dump_scene else image.output_kind(output)
 
-    mesh = load_mesh(mesh_path)
+    from .options import load_model
+
+    mesh_path, mesh = load_model(model, scene)
     loaded = time.perf_counter()
-    frame = pipeline.render_frame(mesh, scene, threads=threads)
+
+    if dump_scene:
+        from ..scene import resolve_camera
+
+        camera = resolve_camera(scene.camera, *mesh.bounds)
+        effective = scene.with_overrides(mesh=os.path.abspath(mesh_path), camera=camera.to_dict())
+        click.echo(json.dumps(effective.to_dict(), indent=2))
+        ignored = [flag for flag, given in (("--ssaa", ssaa), ("--alpha", alpha), ("--aov", aovs)) if given]
+        if ignored:
+            report(f"polyshade: note: {', '.join(ignored)} {'is' if len(ignored) == 1 else 'are'} not part of "
+                   f"a scene; give {'it' if len(ignored) == 1 else 'them'} again when rendering the dumped scene")
+        return
+
+    frame = render_filtered(mesh, scene, factor, threads=threads, aovs=aov_names)
     rendered = time.perf_counter()
-    result = image.to_output(frame.intensity, frame.coverage, alpha=alpha,
-                             float_output=(kind == "float"), srgb=scene.srgb)
-    image.write_image(output, result)
+    result = to_output(frame, alpha=alpha, float_output=(kind == "float"), srgb=scene.srgb)
+    if to_stdout:
+        data = image.encode(result, "stdout.png")
+        stream = click.get_binary_stream("stdout")
+        stream.write(data)
+        stream.flush()
+    else:
+        outputs = [(output, image.encode(result, output))]
+        outputs += [(aov_path(output, name), encode_aov(name, frame, aov_path(output, name))) for name in aov_names]
+        write_all(outputs)
     written = time.perf_counter()
 
     if verbose:
         report(f"mesh: {mesh_path}: {mesh.vertices.shape[0]} vertices, {mesh.triangles.shape[0]} triangles, "
-                f"{'closed' if mesh.closed else 'open'}")
+               f"{'closed' if mesh.closed else 'open'}")
         report(f"camera: {json.dumps(frame.camera.to_dict())}")
-        report(f"image: {output} ({scene.width}x{scene.height}, {scene.mode})")
+        ssaa_note = f", ssaa {factor}x{factor}" if factor > 1 else ""
+        report(f"image: {output} ({scene.width}x{scene.height}, {scene.mode}{ssaa_note})")
+        for name in aov_names:
+            report(f"aov: {aov_path(output, name)}")
         report(f"time: load {loaded - started:.3f} s, render {rendered - loaded:.3f} s, "
-                f"write {written - rendered:.3f} s")
+               f"write {written - rendered:.3f} s")
     if stats or verbose:
         counts = {k: v for k, v in frame.stats.items() if k != "seconds"}
         report("stats: " + ", ".join(f"{k} {v:.3g}" if isinstance(v, float) else f"{k} {v}"
-                                      for k, v in counts.items()))
+                                     for k, v in counts.items()))
         report("stages (s): " + ", ".join(f"{k} {v:.4f}" for k, v in frame.stats["seconds"].items()))
+
+
+def _default_mesh():
+    from .. import data
+
+    return data.default_mesh_path()

@@ -1,0 +1,133 @@
+"""Supersampling anti-aliasing (SSAA) with a box filter, and the frame every output is made from.
+
+`render_filtered(mesh, scene, factor)` renders the scene at `factor` times its width and height (the
+same camera: auto-framing depends only on the mesh and the field of view, and the aspect ratio is
+unchanged) and averages each block of factor x factor samples into one pixel. The samples of an
+output pixel (i, j) are then the centres of a regular factor x factor grid inside it,
+((i + (a + 0.5) / factor), (j + (b + 0.5) / factor)) for a, b in 0..factor-1, each weighted equally
+(a box filter, the simplest reconstruction; it leaves some aliasing a wider filter would remove).
+
+What is averaged (FilteredFrame):
+
+- ``intensity``: all samples, the background included where a sample is uncovered: the image
+  composited over the background, what a render without alpha shows;
+- ``coverage_fraction``: the fraction of covered samples, the alpha of an anti-aliased edge;
+- ``foreground``: the covered samples only (straight, not premultiplied, colour): what an RGBA
+  output stores next to that alpha, so that compositing it over any background gives the same
+  edge as rendering over that background;
+- ``depth``: the nearest sample's z_ndc (inf where none is covered), ``normal``: the mean of the
+  covered samples' normals, renormalised (zeros where none is covered).
+
+With factor 1 every field is the plain render's: coverage_fraction is 0 or 1 and foreground equals
+intensity, so one output path serves both.
+"""
+import inspect
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .errors import PolyshadeError, SceneError
+from .scene import MAX_IMAGE_SIZE
+
+MAX_FACTOR = 16
+
+
+@dataclass
+class FilteredFrame:
+    """A frame after the box filter (shapes for an H x W output).
+
+    intensity (H, W, 3) float64, coverage (H, W) bool (any sample covered), coverage_fraction (H, W)
+    float64 in [0, 1], foreground (H, W, 3) float64, depth (H, W) float64 z_ndc, normal (H, W, 3)
+    float64 or None (only when the "normal" AOV was asked for), camera (resolved), stats (of the
+    supersampled render), factor.
+    """
+
+    intensity: np.ndarray
+    coverage: np.ndarray
+    coverage_fraction: np.ndarray
+    foreground: np.ndarray
+    depth: np.ndarray
+    normal: object
+    camera: object
+    stats: dict = field(default_factory=dict)
+    factor: int = 1
+
+
+def check_factor(factor, scene):
+    """SceneError unless 1 <= factor <= 16 and the supersampled image stays within the size limit."""
+    if not isinstance(factor, int) or isinstance(factor, bool) or not 1 <= factor <= MAX_FACTOR:
+        raise SceneError(f"--ssaa must be an integer from 1 to {MAX_FACTOR}, got {factor!r}")
+    if max(scene.width, scene.height) * factor > MAX_IMAGE_SIZE:
+        raise SceneError(f"--ssaa {factor} with a {scene.width}x{scene.height} image would render "
+                         f"{scene.width * factor}x{scene.height * factor}, beyond the largest side "
+                         f"{MAX_IMAGE_SIZE}; use a smaller factor or size")
+
+
+def render_frame_with_aovs(mesh, scene, threads=None, aovs=()):
+    """pipeline.render_frame, asking for the "normal" AOV only when it is wanted (depth and coverage
+    are always there). A pipeline without AOV support gives a one-line PolyshadeError."""
+    from .pipeline import render_frame
+
+    wanted = tuple(a for a in aovs if a == "normal")
+    if not wanted:
+        return render_frame(mesh, scene, threads=threads)
+    if "aovs" not in inspect.signature(render_frame).parameters:
+        raise PolyshadeError("--aov normal: this version of the renderer cannot output normals yet")
+    return render_frame(mesh, scene, threads=threads, aovs=wanted)
+
+
+def _box(values, factor):
+    """Mean of each factor x factor block of an (H*f, W*f, ...) array -> (H, W, ...)."""
+    h, w = values.shape[0] // factor, values.shape[1] // factor
+    return values.reshape(h, factor, w, factor, *values.shape[2:]).mean(axis=(1, 3))
+
+
+def render_filtered(mesh, scene, factor=1, *, threads=None, aovs=()):
+    """Render `mesh` as `scene` describes with factor x factor supersampling; returns a FilteredFrame."""
+    check_factor(factor, scene)
+    big = scene if factor == 1 else scene.with_overrides(width=scene.width * factor,
+                                                         height=scene.height * factor)
+    frame = render_frame_with_aovs(mesh, big, threads=threads, aovs=aovs)
+    normal = getattr(frame, "normal", None) if "normal" in aovs else None
+    if factor == 1:
+        cover = frame.coverage
+        return FilteredFrame(intensity=frame.intensity, coverage=cover, coverage_fraction=cover.astype(np.float64),
+                             foreground=frame.intensity, depth=frame.depth, normal=normal, camera=frame.camera,
+                             stats=frame.stats, factor=1)
+    cover_samples = frame.coverage.astype(np.float64)
+    fraction = _box(cover_samples, factor)
+    coverage = fraction > 0.0
+    intensity = _box(frame.intensity, factor)
+    background = np.asarray(scene.background, dtype=np.float64)
+    covered_sum = _box(frame.intensity * cover_samples[..., None], factor)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        foreground = np.where(coverage[..., None], covered_sum / fraction[..., None], background)
+    h, w = scene.height, scene.width
+    depth = frame.depth.reshape(h, factor, w, factor).min(axis=(1, 3))
+    if normal is not None:
+        summed = _box(np.asarray(normal, dtype=np.float64), factor)
+        length = np.linalg.norm(summed, axis=-1, keepdims=True)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            normal = np.where(length > 1e-12, summed / length, 0.0)
+    return FilteredFrame(intensity=intensity, coverage=coverage, coverage_fraction=fraction, foreground=foreground,
+                         depth=depth, normal=normal, camera=frame.camera, stats=frame.stats, factor=factor)
+
+
+def to_output(frame, *, alpha=False, float_output=False, srgb=False):
+    """The image of a FilteredFrame, as polyshade.image.to_output makes it for a plain frame.
+
+    Without alpha: the composited intensity. With alpha: the foreground colour and alpha =
+    coverage_fraction (255 / 0 without supersampling, as SPEC.md says; in between on anti-aliased
+    edges), quantised like colours (floor(a * 255 + 0.5)); float output keeps the fraction.
+    """
+    from .image import quantize, srgb_encode
+
+    colour = frame.foreground if alpha else frame.intensity
+    if srgb:
+        colour = srgb_encode(colour)
+    if float_output:
+        return np.concatenate([colour, frame.coverage_fraction[..., None]], axis=-1) if alpha else colour
+    rgb = quantize(colour)
+    if alpha:
+        rgb = np.concatenate([rgb, quantize(frame.coverage_fraction)[..., None]], axis=-1)
+    return rgb
