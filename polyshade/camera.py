@@ -9,6 +9,13 @@ import math
 
 import numpy as np
 
+# Largest |world coordinate| (mesh vertices, eye, target, light positions, near, far) the renderer
+# accepts. Its float64 arithmetic forms products of up to three coordinates (the clip-space facing
+# determinant, the mesh's signed volume) and squares them in look_at's norms; beyond ~1e102 these
+# overflow (tests/test_stress_scale.py: a 1e103 mesh came out silently wrong, --eye 1e200 crashed).
+# 1e100 leaves a margin and lies far beyond float32's 3.4e38.
+MAX_COORDINATE = 1e100
+
 
 def _unit(v, what):
     v = np.asarray(v, dtype=np.float64)

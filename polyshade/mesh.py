@@ -46,6 +46,7 @@ from pathlib import Path
 
 import numpy as np
 
+from polyshade.camera import MAX_COORDINATE
 from polyshade.errors import MeshError
 
 SUPPORTED_EXTENSIONS = (".obj", ".ply")
@@ -97,6 +98,10 @@ class Mesh:
         if not np.all(np.isfinite(vertices)):
             bad = int(np.flatnonzero(~np.all(np.isfinite(vertices), axis=1))[0])
             raise MeshError(f"{path}: vertex {bad + 1} has a NaN or infinite coordinate {vertices[bad].tolist()}")
+        if n and np.abs(vertices).max() > MAX_COORDINATE:
+            bad = int(np.flatnonzero(np.abs(vertices).max(axis=1) > MAX_COORDINATE)[0])
+            raise MeshError(f"{path}: vertex {bad + 1} has a coordinate beyond +-{MAX_COORDINATE:g} "
+                            f"{vertices[bad].tolist()}, too large to render in float64; rescale the mesh")
         try:
             triangles = np.asarray(triangles)
         except Exception as exc:

@@ -73,16 +73,40 @@ def corner_angles(vertices: np.ndarray, triangles: np.ndarray) -> np.ndarray:
         a = p[:, (k + 1) % 3] - p[:, k]
         b = p[:, (k + 2) % 3] - p[:, k]
         cross = np.cross(a, b)
-        angles[:, k] = np.arctan2(np.sqrt(np.einsum("ij,ij->i", cross, cross)), np.einsum("ij,ij->i", a, b))
+        # Scale-safe |a x b| (see _row_lengths): the plain squares overflow for |v| > 1e77.
+        angles[:, k] = np.arctan2(_row_lengths(cross)[0], np.einsum("ij,ij->i", a, b))
     return angles
+
+
+def _row_lengths(vectors: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Euclidean length of every row, without overflow or underflow in the squares.
+
+    Returns (length (n,), scaled (n,3)): scaled = rows / their largest |component| (0 rows stay 0);
+    length is NaN for a row with an infinite or NaN component, and may be inf for rows near 1e308.
+    Why (tests/test_stress_normals.py, test_stress_scale.py): the plain sqrt(x.x) squares the
+    components, so for a mesh scaled by 1e-80 (cross products ~1e-160, squares ~1e-320) or by 1e78
+    (squares ~1e312) every face normal came out as [0,0,0] and flat/Gouraud/Phong images were wrong.
+    Dividing by the largest component first keeps the squares in [1, 3] (hypot's method).
+    """
+    scale = np.max(np.abs(vectors), axis=1) if len(vectors) else np.zeros(0)
+    usable = np.isfinite(scale) & (scale > 0.0)
+    safe = np.where(usable, scale, 1.0)
+    scaled = np.where(usable[:, None], vectors / safe[:, None], 0.0)
+    with np.errstate(over="ignore"):
+        length = np.sqrt(np.einsum("ij,ij->i", scaled, scaled)) * safe
+    length = np.where(usable | (scale == 0.0), length, np.nan)  # NaN: a row with inf/NaN components
+    return length, scaled
 
 
 def _normalize_rows(vectors: np.ndarray, min_length) -> tuple[np.ndarray, np.ndarray]:
     """Rows divided by their length, and a mask of the rows longer than min_length (others left 0)."""
-    length = np.sqrt(np.einsum("ij,ij->i", vectors, vectors))
-    ok = np.isfinite(length) & (length > min_length) & (length > 0.0)
+    length, scaled = _row_lengths(vectors)
+    ok = ~np.isnan(length) & (length > min_length) & (length > 0.0)
     unit = np.zeros_like(vectors)
-    np.divide(vectors, length[:, None], out=unit, where=ok[:, None])
+    # Divide the scaled rows (length in [1, sqrt 3]) so that a length that overflowed to inf
+    # (rows near the float64 limit) still gives the right direction.
+    scaled_length = np.sqrt(np.einsum("ij,ij->i", scaled, scaled))
+    np.divide(scaled, scaled_length[:, None], out=unit, where=ok[:, None])
     return unit, ok
 
 
@@ -102,7 +126,7 @@ def _corner_weights(mode: str, vertices, triangles, cross, face_unit) -> np.ndar
     if mode == "mean":
         weight = np.repeat(nondegenerate.astype(np.float64), 3)
     elif mode == "area":
-        area = 0.5 * np.sqrt(np.einsum("ij,ij->i", cross, cross))
+        area = 0.5 * _row_lengths(cross)[0]  # scale-safe (see _row_lengths)
         weight = np.repeat(np.where(nondegenerate, area, 0.0), 3)
     else:  # angle
         weight = np.where(nondegenerate[:, None], corner_angles(vertices, triangles), 0.0).reshape(-1)

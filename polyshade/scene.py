@@ -24,6 +24,8 @@ import os
 import re
 import tomllib
 from collections.abc import Mapping, Sequence
+
+from polyshade.camera import MAX_COORDINATE
 from dataclasses import InitVar, dataclass
 
 from polyshade.errors import SceneError, SceneFileError
@@ -42,6 +44,8 @@ CAMERA_DEFAULTS = {"target": (0.0, 0.0, 0.0), "up": (0.0, 1.0, 0.0), "fov_y": 45
 # Auto-framing: eye distance = r / sin(fov_y / 2) * FRAMING_MARGIN; near >= d * NEAR_MIN_FRACTION.
 FRAMING_MARGIN = 1.1
 NEAR_MIN_FRACTION = 1e-3
+# Smallest bounding radius auto-framing frames (below it the mesh must get an explicit camera).
+MIN_FRAMING_RADIUS = 1e-100
 
 
 # ---------------------------------------------------------------------------------------------
@@ -100,6 +104,14 @@ def _vector(value, key: str) -> Vector3:
         raise SceneError(f"{key} must be a list of 3 numbers, got {_show(list(value))}")
     vector = tuple(_number(x, f"{key}[{i}]") for i, x in enumerate(value))
     return vector  # type: ignore[return-value]
+
+
+def _coordinates(value, key: str) -> Vector3:
+    """A vector of world coordinates: each within +-MAX_COORDINATE (see there)."""
+    vector = _vector(value, key)
+    if any(abs(x) > MAX_COORDINATE for x in vector):
+        raise SceneError(f"{key} must have coordinates within +-{MAX_COORDINATE:g}, got {_show(vector)}")
+    return vector
 
 
 def _color(value, key: str) -> Vector3:
@@ -166,11 +178,12 @@ class Camera:
     far: float | None = None
 
     def __post_init__(self):
-        for name in ("eye", "target", "up"):
-            _set(self, name, _optional(_vector, getattr(self, name), f"camera.{name}"))
+        for name in ("eye", "target"):
+            _set(self, name, _optional(_coordinates, getattr(self, name), f"camera.{name}"))
+        _set(self, "up", _optional(_vector, self.up, "camera.up"))
         _set(self, "fov_y", _optional(_number, self.fov_y, "camera.fov_y", low=0, high=180, low_open=True, high_open=True))
-        _set(self, "near", _optional(_number, self.near, "camera.near", low=0, low_open=True))
-        _set(self, "far", _optional(_number, self.far, "camera.far", low=0, low_open=True))
+        _set(self, "near", _optional(_number, self.near, "camera.near", low=0, low_open=True, high=MAX_COORDINATE))
+        _set(self, "far", _optional(_number, self.far, "camera.far", low=0, low_open=True, high=MAX_COORDINATE))
         if self.up is not None and _norm(self.up) == 0:
             raise SceneError("camera.up must not be zero")
         if self.eye is not None:
@@ -245,7 +258,8 @@ class Light:
         for name in (unused, "attenuation") if self.type == "directional" else (unused,):
             if getattr(self, name) is not None:
                 raise SceneError(f"{_key}.{name} does not apply to a {self.type} light")
-        _set(self, needed, _vector(getattr(self, needed), f"{_key}.{needed}"))
+        check = _coordinates if needed == "position" else _vector
+        _set(self, needed, check(getattr(self, needed), f"{_key}.{needed}"))
         if self.direction is not None:
             length = _norm(self.direction)
             if length == 0:
@@ -557,8 +571,13 @@ def resolve_camera(camera: Camera, bounds_min, bounds_max) -> ResolvedCamera:
     centre = tuple((a + b) / 2 for a, b in zip(low, high))
     radius = _norm([b - a for a, b in zip(low, high)]) / 2
     largest_coordinate = max(abs(c) for c in centre)
-    if radius <= 1e-12 * largest_coordinate or radius < 1e-100:
+    if radius <= 1e-12 * largest_coordinate or radius == 0.0:
         radius = max(1.0, 1e-6 * largest_coordinate)
+    elif radius < MIN_FRAMING_RADIUS:
+        # Was framed as r = 1, which silently gave an empty image of a mesh of size 1e-120 at the
+        # origin (tests/test_stress_scale.py); a clear error is better.
+        raise SceneError(f"cannot auto-frame a mesh this small (bounding radius {radius:.3g} < "
+                         f"{MIN_FRAMING_RADIUS:g}): give camera.eye, or rescale the mesh")
     target = camera.target if camera.target is not None else centre
     radius += _norm([t - c for t, c in zip(target, centre)])
     up = camera.up if camera.up is not None else CAMERA_DEFAULTS["up"]
