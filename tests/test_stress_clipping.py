@@ -79,15 +79,9 @@ def test_camera_inside_a_closed_mesh(mode):
     assert frame(s, mode, SIZE, camera=cam).coverage.sum() == 0
 
 
-GUARD_BUG = ("BUG (clip.py _clip_polygon): a vertex ~1e22+ px outside the view makes the guard-band "
-             "intersection p_src + t (p_dst - p_src) cancel catastrophically (error ~|p| 2^-53 >> the 2^19 px "
-             "band), the clipped vertex stays far outside the guard band and the bottom half of the view "
-             "is not drawn")
-
-
-@pytest.mark.parametrize("extent", [1e3, 1e7, 1e12, 1e20,
-                                    pytest.param(1e25, marks=pytest.mark.xfail(strict=True, reason=GUARD_BUG)),
-                                    pytest.param(1e30, marks=pytest.mark.xfail(strict=True, reason=GUARD_BUG))])
+# 1e25 and 1e30 once failed: the guard-band intersection cancelled catastrophically (fixed in
+# kernels/clip.py _put_on_plane).
+@pytest.mark.parametrize("extent", [1e3, 1e7, 1e12, 1e20, 1e25, 1e30, 1e60])
 def test_triangle_spanning_the_whole_view_and_far_beyond_the_guard_band(extent):
     """One triangle whose corners lie `extent` units (up to ~1e30 pixels) outside the view: clipped
     against the guard band, covers every pixel, its depth is the plane's (z = -5) everywhere."""

@@ -53,9 +53,7 @@ def test_light_parallel_to_the_surface_adds_nothing(mode, direction):
     assert np.array_equal(f.intensity[f.coverage], np.broadcast_to(ambient, (int(f.coverage.sum()), 3)))
 
 
-@pytest.mark.xfail(strict=True, reason="BUG (kernels/lighting.py illuminate): att = 1/(kc + kl d + kq d^2) "
-                   "overflows to inf for kc = 1e-320 (or a tiny d with kq only), and light colour 0 * inf = NaN "
-                   "reaches the intensity")
+# Once failed: the attenuation overflowed to inf and 0 * inf = NaN (fixed: MAX_ATTENUATION).
 @pytest.mark.parametrize("mode", ["flat", "gouraud", "phong"])
 def test_extreme_attenuation_gives_no_nan(mode):
     """Attenuation [1e-320, 0, 0] (valid: >= 0, not all zero) with a light colour channel 0: finite."""

@@ -181,6 +181,27 @@ def _plane_distance(p, plane, gx, gy):
 
 
 @njit(cache=True)
+def _put_on_plane(p, plane, gx, gy):
+    """Set the coordinate that the clip plane fixes to its exact value on the plane.
+
+    An edge between two far-away vertices (a triangle spanning 1e25 around the view) meets a guard
+    plane near the origin: p_src + t * (p_dst - p_src) then cancels catastrophically and the new
+    vertex lands ~|p| * 2**-53 away from the plane, far outside the guard band. Along the plane's
+    normal the exact value is known; the other coordinates keep errors relative to their own size.
+    """
+    if plane == 0:
+        p[2] = -p[3]
+    elif plane == 1:
+        p[0] = -gx * p[3]
+    elif plane == 2:
+        p[0] = gx * p[3]
+    elif plane == 3:
+        p[1] = -gy * p[3]
+    else:
+        p[1] = gy * p[3]
+
+
+@njit(cache=True)
 def _clip_polygon(clip, a, b, c, gx, gy, poly, weights, tmp_poly, tmp_weights):
     """Sutherland-Hodgman clip of triangle (a, b, c) against the near plane and the guard band.
 
@@ -216,6 +237,7 @@ def _clip_polygon(clip, a, b, c, gx, gy, poly, weights, tmp_poly, tmp_weights):
                     src, dst = j, i
                 for q in range(4):
                     tmp_poly[m, q] = poly[src, q] + t * (poly[dst, q] - poly[src, q])
+                _put_on_plane(tmp_poly[m], plane, gx, gy)
                 for q in range(3):
                     tmp_weights[m, q] = weights[src, q] + t * (weights[dst, q] - weights[src, q])
                 m += 1
@@ -296,6 +318,10 @@ def clip_triangles(clip, triangles, faces, perspective, width, height, gx, gy,
             extra_screen[n_extra, 1] = (1.0 - poly[v, 1] * inv_w) * 0.5 * height
             extra_screen[n_extra, 2] = poly[v, 2] * inv_w
             extra_screen[n_extra, 3] = inv_w
+            # The clipped polygon lies within the guard band; clamping to it only guards the
+            # fixed-point arithmetic against a vertex that rounding left slightly outside.
+            extra_screen[n_extra, 0] = min(max(extra_screen[n_extra, 0], -GUARD_BAND_PX), width + GUARD_BAND_PX)
+            extra_screen[n_extra, 1] = min(max(extra_screen[n_extra, 1], -GUARD_BAND_PX), height + GUARD_BAND_PX)
             extra_fixed[n_extra, 0] = snap(extra_screen[n_extra, 0])
             extra_fixed[n_extra, 1] = snap(extra_screen[n_extra, 1])
             if perspective:

@@ -35,6 +35,10 @@ L_COLOR = 4          # 4..6  light colour
 L_ATTEN = 7          # 7..9  kc, kl, kq (point lights; 1, 0, 0 = no attenuation)
 L_SIZE = 10
 
+# Largest attenuation factor: 1 / (kc + kl d + kq d^2) can overflow to inf (kc = 1e-320), and a light
+# colour channel of 0 times inf is NaN. Capped, a zero channel stays zero and the rest saturates.
+MAX_ATTENUATION = 1e300
+
 
 def material_color(material):
     """(1, 3) float64: the material colour as a one-row colour table for illuminate_points."""
@@ -91,8 +95,8 @@ def illuminate(px, py, pz, nx, ny, nz, cr, cg, cb, material, lights):
             lx /= dist
             ly /= dist
             lz /= dist
-            att = 1.0 / (lights[k, L_ATTEN] + lights[k, L_ATTEN + 1] * dist
-                         + lights[k, L_ATTEN + 2] * dist * dist)
+            att = min(1.0 / (lights[k, L_ATTEN] + lights[k, L_ATTEN + 1] * dist
+                             + lights[k, L_ATTEN + 2] * dist * dist), MAX_ATTENUATION)
         else:
             lx = lights[k, L_VEC]
             ly = lights[k, L_VEC + 1]
