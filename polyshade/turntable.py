@@ -22,7 +22,7 @@ import numpy as np
 from .errors import OutputError
 
 FORMATS = (".gif", ".mp4")
-FFMPEG_HINT = "pip install 'imageio[ffmpeg]'"
+FFMPEG_HINT = "pip install 'polyshade[video]'"
 
 
 def _rotation(axis, degrees):
