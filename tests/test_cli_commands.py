@@ -134,7 +134,7 @@ def test_turntable_mp4_needs_the_ffmpeg_extra(tmp_path):
         assert (tmp_path / "s.mp4").stat().st_size > 0
         return
     result = cli("turntable", SPHERE, *TILE, "--frames", "2", "-o", tmp_path / "s.mp4", expect=1)
-    assert "imageio[ffmpeg]" in result.stderr and len(result.stderr.strip().splitlines()) == 1
+    assert "polyshade[video]" in result.stderr and len(result.stderr.strip().splitlines()) == 1
     assert list(tmp_path.iterdir()) == []
 
 

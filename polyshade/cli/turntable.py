@@ -8,7 +8,7 @@ from .options import scene_from_options, scene_options, threads_option
 @click.command()
 @click.argument("model", required=False, metavar="[MODEL]")
 @click.option("-o", "--output", metavar="PATH", default="turntable.gif", show_default=True,
-              help="The animation: .gif, or .mp4 (needs imageio's ffmpeg plugin: pip install 'imageio[ffmpeg]').")
+              help="The animation: .gif, or .mp4 (needs imageio's ffmpeg plugin: pip install 'polyshade[video]').")
 @click.option("--frames", type=click.IntRange(1, 3600), default=36, show_default=True, help="Number of frames.")
 @click.option("--degrees", type=float, default=360.0, show_default=True,
               help="How far the model turns over the whole animation (frame k is at degrees*k/frames).")
