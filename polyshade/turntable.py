@@ -9,8 +9,8 @@ highlight stays put); `world_lights=True` keeps them fixed in the world (the lit
 
 `render_turntable` renders the frames; the mesh is loaded and prepared once by the caller, and the
 kernels compile once per process, so every frame after the first costs only its render.
-`encode_animation` writes .gif (Pillow) or .mp4 (imageio's ffmpeg plugin, `pip install
-polyshade[video]`, which brings imageio's ffmpeg plugin), whole or not at all.
+`encode_animation` writes .gif (Pillow) or .mp4 (imageio's ffmpeg plugin, which
+`pip install 'polyshade[video]'` brings), whole or not at all.
 """
 import dataclasses
 import importlib.util
