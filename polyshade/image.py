@@ -66,6 +66,11 @@ def output_kind(path):
 def check_writable(path):
     """Fail early, before rendering, when `path` cannot be written (unknown format, missing folder)."""
     output_kind(path)
+    check_folder(path)
+
+
+def check_folder(path):
+    """OutputError unless `path` names a file that can be created: its folder exists and is writable."""
     folder = os.path.dirname(os.path.abspath(str(path)))
     if not os.path.isdir(folder):
         raise OutputError(f"{path}: folder {folder} does not exist")

@@ -20,6 +20,7 @@ import os
 import numpy as np
 
 from .errors import OutputError
+from .image import check_folder
 
 FORMATS = (".gif", ".mp4")
 FFMPEG_HINT = "pip install 'polyshade[video]'"
@@ -63,13 +64,7 @@ def check_output(path):
     if ext == ".mp4" and importlib.util.find_spec("imageio_ffmpeg") is None:
         raise OutputError(f"{path}: writing .mp4 needs imageio's ffmpeg plugin, which is not installed; "
                           f"{FFMPEG_HINT} (or write .gif)")
-    folder = os.path.dirname(os.path.abspath(str(path)))
-    if not os.path.isdir(folder):
-        raise OutputError(f"{path}: folder {folder} does not exist")
-    if os.path.isdir(str(path)):
-        raise OutputError(f"{path}: is a directory")
-    if not os.access(folder, os.W_OK):
-        raise OutputError(f"{path}: folder {folder} is not writable")
+    check_folder(path)
 
 
 def render_turntable(mesh, scene, frames, *, degrees=360.0, world_lights=False, ssaa=1, threads=None,
