@@ -10,7 +10,7 @@ import numpy as np
 ONLY_ONE = (255, 0, 255)
 NEITHER = (40, 40, 40)
 # The ramp's stops: t = 0, 1/3, 2/3, 1.
-_RAMP = np.array([[0, 0, 0], [200, 0, 0], [255, 210, 0], [255, 255, 255]], dtype=np.float64)
+RAMP_STOPS = np.array([[0, 0, 0], [200, 0, 0], [255, 210, 0], [255, 255, 255]], dtype=np.float64)
 
 
 def error_map(image, reference):
@@ -26,10 +26,16 @@ def error_map(image, reference):
 
 def ramp(t):
     """(..., 3) uint8 colours of t in [0, 1] (clipped) on the black-red-yellow-white ramp."""
-    t = np.clip(np.asarray(t, dtype=np.float64), 0.0, 1.0) * (len(_RAMP) - 1)
-    low = np.minimum(t.astype(np.int64), len(_RAMP) - 2)
+    t = np.clip(np.asarray(t, dtype=np.float64), 0.0, 1.0) * (len(RAMP_STOPS) - 1)
+    low = np.minimum(t.astype(np.int64), len(RAMP_STOPS) - 2)
     frac = (t - low)[..., None]
-    return np.floor(_RAMP[low] * (1 - frac) + _RAMP[low + 1] * frac + 0.5).astype(np.uint8)
+    return np.floor(RAMP_STOPS[low] * (1 - frac) + RAMP_STOPS[low + 1] * frac + 0.5).astype(np.uint8)
+
+
+def ramp_table(scale):
+    """(256, 3) uint8: the colour of each 8-bit error 0..255, white from `scale` units on (a lookup
+    table for uint8 inputs, where indexing beats evaluating the ramp per pixel)."""
+    return ramp(np.arange(256) / float(scale))
 
 
 def heat_image(image, reference, coverage, reference_coverage, scale):

@@ -75,14 +75,15 @@ def _quadratic_roots(a, half_b, c):
     return roots
 
 
-def _cast(camera, width, height, material, lights, cull, candidates, normal_at):
-    """Shared ray-cast: pick the nearest valid candidate hit per pixel, then light it.
+def _hits(camera, width, height, cull, candidates, normal_at):
+    """Shared ray-cast geometry: the nearest valid candidate hit per pixel.
 
     candidates(eye (3,), dirs (k, 3)) -> (k, c) ray parameters t (distance along the unit ray), NaN
     where a ray has fewer than c roots. normal_at(points (k, 3)) -> (k, 3) unit outward normals.
+    Returns (points (n, 3), normals (n, 3) unit, towards the eye's side, coverage (H, W) bool),
+    points and normals for the covered pixels in row-major order.
     """
     eye, forward = _eye_and_forward(camera)
-    _check_material_eye(material, eye)
     dirs = pixel_rays(camera, width, height).reshape(-1, 3)
     t = candidates(eye, dirs)
     depth = t * (dirs @ forward)[:, None]  # eye-space depth of each candidate hit
@@ -103,17 +104,33 @@ def _cast(camera, width, height, material, lights, cull, candidates, normal_at):
     # Two-sided lighting of a visible back face (only reachable with cull=False).
     back = np.einsum("kj,kj->k", normals, dirs[hit]) > 0.0
     normals = np.ascontiguousarray(np.where(back[:, None], -normals, normals))
+    return points, normals, hit.reshape(height, width)
+
+
+def light_hits(points, normals, coverage, camera, material, lights):
+    """(intensity (H, W, 3) float64, coverage): the illumination model at ray-cast hits (see _hits)."""
+    _check_material_eye(material, _eye_and_forward(camera)[0])
     lit = np.zeros_like(points)
     material = np.ascontiguousarray(material, dtype=np.float64)
     illuminate_points(points, normals, material_color(material), False, material,
                       np.ascontiguousarray(lights, dtype=np.float64), False, lit)
-    intensity = np.zeros((height * width, 3))
-    intensity[hit] = lit
-    return intensity.reshape(height, width, 3), hit.reshape(height, width)
+    intensity = np.zeros(coverage.shape + (3,))
+    intensity[coverage] = lit
+    return intensity, coverage
 
 
-def raycast_sphere(center, radius, camera, width, height, material, lights, cull=True):
-    """Exact image of the sphere |P - center| = radius: (intensity (H, W, 3) f64, coverage (H, W) bool)."""
+def _cast(camera, width, height, material, lights, cull, candidates, normal_at):
+    """Shared ray-cast: the nearest valid hit per pixel (_hits), lit."""
+    _check_material_eye(material, _eye_and_forward(camera)[0])
+    return light_hits(*_hits(camera, width, height, cull, candidates, normal_at), camera, material, lights)
+
+
+def sphere_hits(center, radius, camera, width, height, cull=True):
+    """Where the pixel-centre rays meet the sphere |P - center| = radius, without lighting.
+
+    (points (n, 3), normals (n, 3), coverage (H, W) bool) as _hits returns them: light_hits of these
+    is raycast_sphere's image, so a caller that relights one camera often casts only once.
+    """
     center = np.asarray(center, dtype=np.float64)
     radius = float(radius)
 
@@ -125,7 +142,13 @@ def raycast_sphere(center, radius, camera, width, height, material, lights, cull
     def normal_at(points):
         return (points - center) / radius
 
-    return _cast(camera, width, height, material, lights, cull, candidates, normal_at)
+    return _hits(camera, width, height, cull, candidates, normal_at)
+
+
+def raycast_sphere(center, radius, camera, width, height, material, lights, cull=True):
+    """Exact image of the sphere |P - center| = radius: (intensity (H, W, 3) f64, coverage (H, W) bool)."""
+    _check_material_eye(material, _eye_and_forward(camera)[0])
+    return light_hits(*sphere_hits(center, radius, camera, width, height, cull), camera, material, lights)
 
 
 def raycast_ellipsoid(center, radii, camera, width, height, material, lights, cull=True):

@@ -33,11 +33,14 @@ def main():
 
 
 # Each command lives in its own module; add a new one here.
+from .batch import batch  # noqa: E402
 from .compare import compare  # noqa: E402
 from .diff import diff  # noqa: E402
+from .explore import explore  # noqa: E402
 from .info import info  # noqa: E402
 from .render import render  # noqa: E402
 from .turntable import turntable  # noqa: E402
 
-for _command in (render, compare, turntable, info, diff):
+for _command in (render, compare, turntable, info, diff, batch):
     main.add_command(_command)
+main.add_command(explore)
