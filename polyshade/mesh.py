@@ -67,6 +67,8 @@ class Mesh:
     file_normals   (n,3) float64 | None   per vertex as the file gives them (not normalised; NaN where an
                                           OBJ corner had no vn); None when the file has none
     vertex_colors  (n,3) float64 | None   linear [0,1]
+    polygon_sizes  dict                   the file's polygons before triangulation: {corners: count}, plus
+                                          {"strips": n} for PLY triangle strips ({3: m} for from_arrays)
     position_ids   (n,) int32             vertices at exactly equal positions share an id (welding)
     closed         bool                   after welding, ignoring degenerate triangles: every edge is used by
                                           exactly two triangles, in opposite directions
@@ -74,13 +76,14 @@ class Mesh:
     bounds         ((3,), (3,)) float64   min and max over the vertices used by triangles
     """
 
-    def __init__(self, path, vertices, triangles, file_normals, vertex_colors):
+    def __init__(self, path, vertices, triangles, file_normals, vertex_colors, polygon_sizes):
         # Use from_arrays or load_mesh: they validate; this only stores.
         object.__setattr__(self, "path", path)
         object.__setattr__(self, "vertices", vertices)
         object.__setattr__(self, "triangles", triangles)
         object.__setattr__(self, "file_normals", file_normals)
         object.__setattr__(self, "vertex_colors", vertex_colors)
+        object.__setattr__(self, "polygon_sizes", polygon_sizes)
         object.__setattr__(self, "_shading_cache", {})
 
     def __setattr__(self, name, value):
@@ -90,7 +93,8 @@ class Mesh:
         return f"Mesh({self.path!r}, {len(self.vertices)} vertices, {len(self.triangles)} triangles)"
 
     @classmethod
-    def from_arrays(cls, vertices, triangles, file_normals=None, vertex_colors=None, path="<arrays>") -> "Mesh":
+    def from_arrays(cls, vertices, triangles, file_normals=None, vertex_colors=None, path="<arrays>",
+                    polygon_sizes=None) -> "Mesh":
         """Validate and wrap arrays (shapes as in the class docstring); raises MeshError naming ``path``."""
         path = str(path)
         vertices = _as_float_rows(vertices, "vertices", path)
@@ -127,7 +131,9 @@ class Mesh:
         for array in (vertices, triangles, file_normals, vertex_colors):
             if array is not None:
                 array.setflags(write=False)
-        return cls(path, vertices, triangles, file_normals, vertex_colors)
+        if polygon_sizes is None:  # arrays given as triangles
+            polygon_sizes = {3: int(len(triangles))}
+        return cls(path, vertices, triangles, file_normals, vertex_colors, dict(polygon_sizes))
 
     # Derived properties: computed on first use (a renderer that only needs triangles pays nothing).
 
@@ -254,6 +260,12 @@ def load_mesh(path) -> Mesh:
 
 
 # ---- shared helpers
+
+
+def polygon_histogram(counts: np.ndarray) -> dict:
+    """{corners: number of polygons} of per-polygon corner counts."""
+    values, numbers = np.unique(np.asarray(counts, dtype=np.int64), return_counts=True)
+    return {int(v): int(n) for v, n in zip(values, numbers)}
 
 
 def fan_triangulate(indices: np.ndarray, counts: np.ndarray) -> np.ndarray:
@@ -384,9 +396,10 @@ def read_obj(data: bytes, path: str) -> dict:
     v_index = _resolve_obj_indices(corner_v, v_before[face_of_corner], len(positions), face_of_corner,
                                    "vertex", path)
     has_vn = corner_vn != 0
+    sizes = polygon_histogram(counts)
     if not has_vn.any():
         return dict(vertices=positions, triangles=fan_triangulate(v_index, counts),
-                    file_normals=None, vertex_colors=colors)
+                    file_normals=None, vertex_colors=colors, polygon_sizes=sizes)
 
     vn_index = np.full(len(corner_vn), -1, dtype=np.int64)
     vn_index[has_vn] = _resolve_obj_indices(corner_vn[has_vn], vn_before[face_of_corner[has_vn]], len(normals),
@@ -406,7 +419,8 @@ def read_obj(data: bytes, path: str) -> dict:
     return dict(vertices=positions[v_index[first_corner]],
                 triangles=fan_triangulate(corner_vertex, counts),
                 file_normals=vertex_normals,
-                vertex_colors=None if colors is None else colors[v_index[first_corner]])
+                vertex_colors=None if colors is None else colors[v_index[first_corner]],
+                polygon_sizes=sizes)
 
 
 def _obj_vertices(payloads, path) -> tuple[np.ndarray, np.ndarray | None]:
@@ -538,6 +552,7 @@ def read_ply(data: bytes, path: str) -> dict:
 
     # Faces and strips in the order of their elements in the file.
     pieces = []
+    sizes = {}
     for name, element in elements.items():
         if name == "face" and element["length"]:
             indices, counts = _ply_face_lists(element, path)
@@ -545,13 +560,17 @@ def read_ply(data: bytes, path: str) -> dict:
                 face = int(np.flatnonzero(counts < 3)[0])
                 raise MeshError(f"{path}: face {face + 1} has {int(counts[face])} vertices; a face needs at least 3")
             pieces.append(fan_triangulate(indices, counts))
+            for corners, number in polygon_histogram(counts).items():
+                sizes[corners] = sizes.get(corners, 0) + number
         elif name == "tristrips" and element["length"]:
             indices, _ = _ply_face_lists(element, path)
             pieces.append(decode_tristrips(indices))
+            sizes["strips"] = sizes.get("strips", 0) + int(element["length"])
     triangles = np.concatenate(pieces) if pieces else np.zeros((0, 3), dtype=np.int64)
     if len(triangles) == 0:
         raise MeshError(f"{path}: the file has no faces (no face or tristrips element with polygons)")
-    return dict(vertices=positions, triangles=triangles, file_normals=normals, vertex_colors=colors)
+    return dict(vertices=positions, triangles=triangles, file_normals=normals, vertex_colors=colors,
+                polygon_sizes=sizes)
 
 
 def _ply_property(element, name):

@@ -11,41 +11,11 @@ one vertex, as for normals and for `closed`), ignoring degenerate triangles:
 - winding consistent: no edge is used twice in the same direction (neighbours agree on orientation);
 - watertight: `Mesh.closed` (every edge used exactly twice, in opposite directions).
 
-Polygon sizes come from the file itself (`polygon_sizes`), since the Mesh keeps only triangles.
+Polygon sizes are the file's, before triangulation (Mesh.polygon_sizes).
 """
 import json
-import os
 
 import numpy as np
-
-
-def polygon_sizes(path):
-    """{corners: count} of the file's polygons (OBJ f lines, PLY face lists), plus {'strips': n} for
-    PLY tristrips. Read from the file again: Mesh keeps only the fan-triangulated faces."""
-    from . import mesh as mesh_module
-
-    data = open(path, "rb").read()
-    sizes = {}
-    if str(path).lower().endswith(".obj"):
-        data = data.replace(b"\r\n", b"\n").replace(b"\r", b"\n").replace(b"\\\n", b" ")
-        counts = [len(payload.split()) for keyword, payload in mesh_module._OBJ_GEOMETRY_LINE.findall(data)
-                  if keyword == b"f"]
-        values, numbers = np.unique(np.asarray(counts, dtype=np.int64), return_counts=True)
-        return {int(v): int(n) for v, n in zip(values, numbers)}
-    import io
-
-    from trimesh.exchange.ply import load_ply
-
-    with mesh_module._quiet_trimesh():
-        elements = load_ply(io.BytesIO(data))["metadata"]["_ply_raw"]
-    for name, element in elements.items():
-        if name == "face" and element["length"]:
-            _, counts = mesh_module._ply_face_lists(element, str(path))
-            values, numbers = np.unique(counts, return_counts=True)
-            sizes.update({int(v): int(n) for v, n in zip(values, numbers)})
-        elif name == "tristrips" and element["length"]:
-            sizes["strips"] = int(element["length"])
-    return sizes
 
 
 def topology(mesh):
@@ -83,7 +53,7 @@ def mesh_report(mesh, scene=None):
     scene = scene or Scene()
     low, high = (np.asarray(b, dtype=np.float64) for b in mesh.bounds)
     path = mesh.path
-    sizes = polygon_sizes(path) if os.path.isfile(path) else {}
+    sizes = mesh.polygon_sizes
     file_normals = None
     if mesh.file_normals is not None:
         missing = int(np.isnan(mesh.file_normals).any(axis=1).sum())

@@ -395,3 +395,12 @@ def test_closed_requires_opposite_directions():
     inside_out = [[t[0], t[2], t[1]] for t in good]
     assert Mesh.from_arrays(tet, inside_out).closed
     assert Mesh.from_arrays(tet, inside_out).signed_volume == pytest.approx(-1 / 6)
+
+
+def test_polygon_sizes_are_the_files_before_triangulation():
+    # Counts from SOURCES.md: cow.obj has 734 triangles, 2519 quads, 8 pentagons and 2 hexagons;
+    # cow.ply is one triangle strip; negative_indices.obj is 6 quads.
+    assert load_mesh(shared("cow.obj")).polygon_sizes == {3: 734, 4: 2519, 5: 8, 6: 2}
+    assert load_mesh(shared("cow.ply")).polygon_sizes == {"strips": 1}
+    assert load_mesh(shared("negative_indices.obj")).polygon_sizes == {4: 6}
+    assert Mesh.from_arrays(np.zeros((3, 3)) + np.eye(3), [[0, 1, 2]]).polygon_sizes == {3: 1}
