@@ -29,6 +29,8 @@ def main():
       polyshade turntable model.obj -o spin.gif
       polyshade info model.obj
       polyshade diff golden.png new.png --max-error 0.5
+      polyshade batch meshes/ --out thumbs --size 256x192
+      polyshade explore                         (the demos, in the browser)
     """
 
 
