@@ -143,3 +143,23 @@ def test_per_point_colours_replace_the_material_colour():
     out = np.empty((2, 3))
     illuminate_points(positions, normals, colors, False, material, lights, False, out)
     assert np.allclose(out, (0.2 + 0.7) * colors)
+
+
+def test_whole_shininess_by_squaring_matches_pow():
+    from polyshade.kernels.lighting import _power
+
+    rng = np.random.default_rng(3)
+    for exponent in (1, 2, 3, 7, 32, 100, 256):
+        for base in np.concatenate([[0.0, 1.0, 0.5], rng.uniform(0, 1, 50)]):
+            expected = math.pow(base, exponent)
+            bound = 2 * exponent * 2.0 ** -53 * expected   # each squaring doubles the relative error
+            assert abs(_power(base, float(exponent), float(exponent)) - expected) <= bound + 1e-300
+    assert _power(0.3, 2.5, 0.0) == math.pow(0.3, 2.5)   # not whole: math.pow itself
+
+
+def test_packing_marks_whole_shininess_only():
+    from polyshade.kernels.lighting import M_POWER_STEPS
+
+    for shininess, steps in ((32.0, 32.0), (256.0, 256.0), (2.5, 0.0), (0.0, 0.0), (257.0, 0.0)):
+        material, _ = pack_lighting(_scene([_directional((0.0, 0.0, 1.0))], shininess=shininess), np.zeros(3))
+        assert material[M_POWER_STEPS] == steps

@@ -26,7 +26,13 @@ M_COLOR = 7          # 7..9  material colour (the surface colour where no vertex
 M_KS = 10            # ks
 M_SHININESS = 11     # Phong exponent n
 M_BLINN = 12         # 1.0 for Blinn-Phong, 0.0 for Phong reflection
-M_SIZE = 13
+M_POWER_STEPS = 13   # the shininess as a whole number 1..MAX_INTEGER_SHININESS, else 0 (see _power)
+M_SIZE = 14
+
+# Whole shininess up to this is raised by repeated squaring (a handful of multiplies) instead of
+# math.pow (tens of nanoseconds, once per pixel in Phong shading). Each squaring doubles the relative
+# rounding error, so the result is within about n * 2**-53 of math.pow: 3e-14 at n = 256.
+MAX_INTEGER_SHININESS = 256
 
 # Layout of one row of the `lights` array (n_lights, L_SIZE).
 L_POINT = 0          # 1.0 for a point light, 0.0 for a directional one
@@ -57,6 +63,8 @@ def pack_lighting(scene, eye):
     material[M_KS] = mat.ks
     material[M_SHININESS] = mat.shininess
     material[M_BLINN] = 1.0 if scene.reflection == "blinn" else 0.0
+    n = float(mat.shininess)
+    material[M_POWER_STEPS] = n if n.is_integer() and 1 <= n <= MAX_INTEGER_SHININESS else 0.0
     lights = np.zeros((len(scene.lights), L_SIZE))
     for row, light in zip(lights, scene.lights):
         if light.type == "point":
@@ -72,6 +80,23 @@ def pack_lighting(scene, eye):
 
 
 @njit(cache=True)
+def _power(base, exponent, whole):
+    """base ** exponent for base in [0, 1]; by repeated squaring when `whole` (the exponent as a whole
+    number >= 1) is nonzero, within about exponent * 2**-53 relative of math.pow."""
+    if whole == 0.0:
+        return math.pow(base, exponent)
+    n = int(whole)
+    result = 1.0
+    square = base
+    while n > 0:
+        if n & 1:
+            result *= square
+        square *= square
+        n >>= 1
+    return result
+
+
+@njit(cache=True)
 def illuminate(px, py, pz, nx, ny, nz, cr, cg, cb, material, lights):
     """Intensity (r, g, b), unclamped, at world point P with unit world normal N and surface colour C."""
     r = material[M_AMBIENT] * cr
@@ -80,6 +105,7 @@ def illuminate(px, py, pz, nx, ny, nz, cr, cg, cb, material, lights):
     kd = material[M_KD]
     ks = material[M_KS]
     shininess = material[M_SHININESS]
+    power_steps = material[M_POWER_STEPS]
     blinn = material[M_BLINN] != 0.0
     # V is only needed for specular; computing it lazily keeps ks = 0 scenes cheap.
     vx = vy = vz = 0.0
@@ -127,7 +153,7 @@ def illuminate(px, py, pz, nx, ny, nz, cr, cg, cb, material, lights):
                 two_ndl = 2.0 * n_dot_l
                 cos_spec = (two_ndl * nx - lx) * vx + (two_ndl * ny - ly) * vy + (two_ndl * nz - lz) * vz
             # max(cos, 0) ** n, with 0 ** 0 = 1 so that shininess 0 gives specular 1 (SPEC).
-            spec = ks * math.pow(max(cos_spec, 0.0), shininess)
+            spec = ks * _power(max(cos_spec, 0.0), shininess, power_steps)
         lr = lights[k, L_COLOR] * att
         lg = lights[k, L_COLOR + 1] * att
         lb = lights[k, L_COLOR + 2] * att
