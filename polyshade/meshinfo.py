@@ -14,6 +14,7 @@ one vertex, as for normals and for `closed`), ignoring degenerate triangles:
 Polygon sizes are the file's, before triangulation (Mesh.polygon_sizes).
 """
 import json
+import os
 
 import numpy as np
 
