@@ -13,7 +13,7 @@ import numpy as np
 
 from .camera import view_projection
 from .errors import MeshError, SceneError
-from .image import to_output
+from .image import quantize, to_output
 from .kernels import clip as clip_kernels
 from .kernels.edgewalk import rasterize
 from .kernels.lines import draw_wireframe
@@ -33,6 +33,8 @@ class Frame:
     normal: (H, W, 3) float64 unit world-space normal of the visible surface, as the mode shades it
     (flat: the face normal; else the interpolated vertex normal), flipped on visible back faces,
     zeros where not covered; only when render_frame was asked for aovs=("normal",).
+    image: (H, W, 3) uint8, SPEC's quantised RGB, instead of intensity (then None) when render_frame
+    was asked for output="uint8".
     """
 
     intensity: np.ndarray
@@ -41,6 +43,7 @@ class Frame:
     camera: object
     stats: dict = field(default_factory=dict)
     normal: np.ndarray | None = None
+    image: np.ndarray | None = None
 
 
 class _StageTimer:
@@ -141,11 +144,19 @@ def _scratch_buffers(height, width, n_channels):
 AOVS = ("normal",)
 
 
-def render_frame(mesh, scene, threads=None, aovs=()):
+def render_frame(mesh, scene, threads=None, aovs=(), output="float"):
     """Render `mesh` (a polyshade.Mesh) as `scene` (a polyshade.Scene) describes. Returns a Frame.
 
     aovs: extra outputs to compute besides intensity, coverage and depth: any of AOVS.
+    output: "float" gives Frame.intensity (linear, unclamped); "uint8" gives Frame.image, quantised
+    as the pixels are resolved (no float image is made: the fast path of render()). sRGB output
+    needs "float" (render() takes care of that).
     """
+    if output not in ("float", "uint8"):
+        raise SceneError(f"unknown output type {output!r}; choose float or uint8")
+    quantized = output == "uint8"
+    if quantized and scene.srgb:
+        raise SceneError("the uint8 output path has no sRGB encoding; render with output='float'")
     if mesh.triangles.shape[0] == 0:
         raise MeshError(f"{mesh.path}: the mesh has no triangles to draw")
     unknown = set(aovs) - set(AOVS)
@@ -243,7 +254,10 @@ def render_frame(mesh, scene, threads=None, aovs=()):
 
     # 5. shade stage: every pixel written once.
     coverage = tri_id >= 0
-    intensity = np.empty((height, width, 3))
+    if quantized:
+        intensity, image = np.empty((1, 1, 3)), np.empty((height, width, 3), np.uint8)
+    else:
+        intensity, image = np.empty((height, width, 3)), np.empty((1, 1, 3), np.uint8)
     if mode == "flat":
         how = shade_kernels.RESOLVE_TABLE
         colors = _flat_colors(shading, surface_colors, draw_face, draw_facing, material, lights)
@@ -255,10 +269,13 @@ def render_frame(mesh, scene, threads=None, aovs=()):
         how, colors = shade_kernels.RESOLVE_CONSTANT, material_color(material)
     shade_kernels.resolve(how, tri_id, gbuf, layout.copy_from, layout.normal, layout.position, layout.color,
                           colors, draw_face, draw_facing, shading.face_normals, material, lights,
-                          np.asarray(scene.background, dtype=np.float64), intensity)
+                          np.asarray(scene.background, dtype=np.float64), quantized, intensity, image)
     if scene.wireframe:
-        draw_wireframe(screen, extra_screen, draw_tris, depth, np.asarray(scene.wireframe_color, dtype=np.float64),
-                       float(scene.wireframe_width), intensity)
+        color = np.asarray(scene.wireframe_color, dtype=np.float64)
+        if quantized:
+            draw_wireframe(screen, extra_screen, draw_tris, depth, quantize(color), float(scene.wireframe_width), image)
+        else:
+            draw_wireframe(screen, extra_screen, draw_tris, depth, color, float(scene.wireframe_width), intensity)
     normal = None
     if "normal" in aovs:
         normal = np.empty((height, width, 3))
@@ -285,6 +302,9 @@ def render_frame(mesh, scene, threads=None, aovs=()):
         "threads": int(numba.get_num_threads()),
         "seconds": timer.seconds,
     }
+    if quantized:
+        return Frame(intensity=None, coverage=coverage, depth=depth, camera=camera, stats=stats, normal=normal,
+                     image=image)
     return Frame(intensity=intensity, coverage=coverage, depth=depth, camera=camera, stats=stats, normal=normal)
 
 
@@ -309,5 +329,10 @@ def render(mesh, scene, *, alpha=False, float_output=False, threads=None):
     `float_output`, (H, W, 3|4) float64 linear intensities, unclamped (alpha 1.0 / 0.0).
     `threads` sets Numba's thread count (default: all cores); the image does not depend on it.
     """
+    if not float_output and not scene.srgb:
+        frame = render_frame(mesh, scene, threads=threads, output="uint8")
+        if alpha:
+            return np.concatenate([frame.image, np.where(frame.coverage, 255, 0).astype(np.uint8)[..., None]], axis=-1)
+        return frame.image
     frame = render_frame(mesh, scene, threads=threads)
     return to_output(frame.intensity, frame.coverage, alpha=alpha, float_output=float_output, srgb=scene.srgb)

@@ -21,12 +21,11 @@ What is averaged (FilteredFrame):
 With factor 1 every field is the plain render's: coverage_fraction is 0 or 1 and foreground equals
 intensity, so one output path serves both.
 """
-import inspect
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import PolyshadeError, SceneError
+from .errors import SceneError
 from .scene import MAX_IMAGE_SIZE
 
 MAX_FACTOR = 16
@@ -39,7 +38,8 @@ class FilteredFrame:
     intensity (H, W, 3) float64, coverage (H, W) bool (any sample covered), coverage_fraction (H, W)
     float64 in [0, 1], foreground (H, W, 3) float64, depth (H, W) float64 z_ndc, normal (H, W, 3)
     float64 or None (only when the "normal" AOV was asked for), camera (resolved), stats (of the
-    supersampled render), factor.
+    supersampled render), factor. image (H, W, 3) uint8: the quantised colours, set instead of the
+    float arrays (then None) when render_filtered took the 8-bit fast path.
     """
 
     intensity: np.ndarray
@@ -51,6 +51,7 @@ class FilteredFrame:
     camera: object
     stats: dict = field(default_factory=dict)
     factor: int = 1
+    image: np.ndarray | None = None
 
 
 def check_factor(factor, scene):
@@ -63,32 +64,33 @@ def check_factor(factor, scene):
                          f"{MAX_IMAGE_SIZE}; use a smaller factor or size")
 
 
-def render_frame_with_aovs(mesh, scene, threads=None, aovs=()):
-    """pipeline.render_frame, asking for the "normal" AOV only when it is wanted (depth and coverage
-    are always there). A pipeline without AOV support gives a one-line PolyshadeError."""
-    from .pipeline import render_frame
-
-    wanted = tuple(a for a in aovs if a == "normal")
-    if not wanted:
-        return render_frame(mesh, scene, threads=threads)
-    if "aovs" not in inspect.signature(render_frame).parameters:
-        raise PolyshadeError("--aov normal: this version of the renderer cannot output normals yet")
-    return render_frame(mesh, scene, threads=threads, aovs=wanted)
-
-
 def _box(values, factor):
     """Mean of each factor x factor block of an (H*f, W*f, ...) array -> (H, W, ...)."""
     h, w = values.shape[0] // factor, values.shape[1] // factor
     return values.reshape(h, factor, w, factor, *values.shape[2:]).mean(axis=(1, 3))
 
 
-def render_filtered(mesh, scene, factor=1, *, threads=None, aovs=()):
-    """Render `mesh` as `scene` describes with factor x factor supersampling; returns a FilteredFrame."""
+def render_filtered(mesh, scene, factor=1, *, threads=None, aovs=(), quantized=False):
+    """Render `mesh` as `scene` describes with factor x factor supersampling; returns a FilteredFrame.
+
+    aovs: any of "depth", "normal", "coverage" (depth and coverage are always there). quantized: the
+    caller only needs 8-bit colours; without supersampling and sRGB the frame is then quantised as
+    it is resolved (FilteredFrame.image) and no float image is made.
+    """
+    from .pipeline import render_frame
+
     check_factor(factor, scene)
     big = scene if factor == 1 else scene.with_overrides(width=scene.width * factor,
                                                          height=scene.height * factor)
-    frame = render_frame_with_aovs(mesh, big, threads=threads, aovs=aovs)
-    normal = getattr(frame, "normal", None) if "normal" in aovs else None
+    wanted = tuple(a for a in aovs if a == "normal")
+    if quantized and factor == 1 and not scene.srgb:
+        frame = render_frame(mesh, big, threads=threads, aovs=wanted, output="uint8")
+        cover = frame.coverage
+        return FilteredFrame(intensity=None, coverage=cover, coverage_fraction=cover.astype(np.float64),
+                             foreground=None, depth=frame.depth, normal=frame.normal, camera=frame.camera,
+                             stats=frame.stats, factor=1, image=frame.image)
+    frame = render_frame(mesh, big, threads=threads, aovs=wanted)
+    normal = frame.normal
     if factor == 1:
         cover = frame.coverage
         return FilteredFrame(intensity=frame.intensity, coverage=cover, coverage_fraction=cover.astype(np.float64),
@@ -122,6 +124,12 @@ def to_output(frame, *, alpha=False, float_output=False, srgb=False):
     """
     from .image import quantize, srgb_encode
 
+    if frame.image is not None:  # the 8-bit fast path: colours already quantised, background included
+        if float_output:
+            raise ValueError("this frame was rendered quantised; render_filtered(quantized=False) for floats")
+        if alpha:
+            return np.concatenate([frame.image, quantize(frame.coverage_fraction)[..., None]], axis=-1)
+        return frame.image
     colour = frame.foreground if alpha else frame.intensity
     if srgb:
         colour = srgb_encode(colour)

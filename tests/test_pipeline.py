@@ -212,3 +212,17 @@ def test_wireframe_shows_visible_edges_and_hides_hidden_ones():
     row = (r0 + r1) // 2
     middle = np.flatnonzero(frame.coverage[row])
     assert near(row, middle[0]) and near(row, middle[-1])
+
+
+@pytest.mark.parametrize("mode", MODES)
+@pytest.mark.parametrize("extra", [{}, {"wireframe": True, "wireframe_color": [0.2, 0.9, 0.4]},
+                                   {"cull": "none", "background": [0.1, 0.2, 0.3]}])
+def test_uint8_framebuffer_equals_quantised_intensity(sphere, mode, extra):
+    from polyshade.image import quantize
+
+    scene = _scene(mode, size=(97, 61), **extra)
+    floats = render_frame(sphere, scene)
+    direct = render_frame(sphere, scene, output="uint8")
+    assert direct.intensity is None and direct.image.dtype == np.uint8
+    assert np.array_equal(direct.image, quantize(floats.intensity))
+    assert np.array_equal(direct.coverage, floats.coverage)

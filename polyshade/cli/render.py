@@ -89,7 +89,7 @@ def render(model, output, alpha, ssaa, aovs, dump_scene, threads, stats, verbose
                    f"a scene; give {'it' if len(ignored) == 1 else 'them'} again when rendering the dumped scene")
         return
 
-    frame = render_filtered(mesh, scene, factor, threads=threads, aovs=aov_names)
+    frame = render_filtered(mesh, scene, factor, threads=threads, aovs=aov_names, quantized=(kind == "image"))
     rendered = time.perf_counter()
     result = to_output(frame, alpha=alpha, float_output=(kind == "float"), srgb=scene.srgb)
     if to_stdout:

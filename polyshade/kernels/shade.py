@@ -7,6 +7,7 @@ interpolated intensities. One pass writes every pixel of the frame exactly once.
 """
 import math
 
+import numpy as np
 from numba import njit, prange
 
 from .lighting import illuminate
@@ -22,9 +23,32 @@ RESOLVE_COPY = 2       # gouraud: the interpolated intensities in the G-buffer
 RESOLVE_PHONG = 3      # phong: the illumination model at the interpolated normal and position
 
 
+@njit(cache=True)
+def _store(quantized, out, out_8bit, row, i, r, g, b):
+    """Write one pixel: linear intensities to `out`, or SPEC's 8-bit values to `out_8bit`."""
+    if quantized:
+        out_8bit[row, i, 0] = quantize_value(r)
+        out_8bit[row, i, 1] = quantize_value(g)
+        out_8bit[row, i, 2] = quantize_value(b)
+    else:
+        out[row, i, 0] = r
+        out[row, i, 1] = g
+        out[row, i, 2] = b
+
+
+@njit(cache=True)
+def quantize_value(value):
+    """SPEC's output rule for one value: floor(clamp(I, 0, 1) * 255 + 0.5); NaN gives 0."""
+    if not value > 0.0:
+        return np.uint8(0)
+    if value >= 1.0:
+        return np.uint8(255)
+    return np.uint8(math.floor(value * 255.0 + 0.5))
+
+
 @njit(cache=True, parallel=True)
 def resolve(how, tri_id, gbuf, copy_from, normal_at, position_at, color_at, colors, draw_face, draw_facing,
-            face_normals, material, lights, background, out):
+            face_normals, material, lights, background, quantized, out, out_8bit):
     """Write every pixel's linear RGB intensity once: background, or the visible surface's colour.
 
     how: RESOLVE_* code. tri_id: (H, W) int32 draw-list index or -1. gbuf: (H, W, C) float64 channels
@@ -34,16 +58,16 @@ def resolve(how, tri_id, gbuf, copy_from, normal_at, position_at, color_at, colo
     colors: (T, 3) per draw triangle for RESOLVE_TABLE; row 0 is the material colour otherwise.
     draw_face: (T,) source face of each draw triangle; draw_facing: (T,) +1 / -1, a visible back
     face is lit with its normal flipped; face_normals: (m, 3) unit world space, the fallback of an
-    interpolated normal too short to normalise (SPEC). background: (3,). out: (H, W, 3) float64.
+    interpolated normal too short to normalise (SPEC). background: (3,).
+    quantized: write SPEC's 8-bit values to out_8bit (H, W, 3) uint8 (the finished framebuffer, no
+    float image at all); else linear intensities to out (H, W, 3) float64. The other array is unused.
     """
     height, width = tri_id.shape
     for row in prange(height):
         for i in range(width):
             t = tri_id[row, i]
             if t < 0:
-                out[row, i, 0] = background[0]
-                out[row, i, 1] = background[1]
-                out[row, i, 2] = background[2]
+                _store(quantized, out, out_8bit, row, i, background[0], background[1], background[2])
             elif how == RESOLVE_PHONG:
                 nx, ny, nz = surface_normal(gbuf, row, i, normal_at, t, draw_face, draw_facing, face_normals)
                 if color_at >= 0:
@@ -52,18 +76,13 @@ def resolve(how, tri_id, gbuf, copy_from, normal_at, position_at, color_at, colo
                     cr, cg, cb = colors[0, 0], colors[0, 1], colors[0, 2]
                 r, g, b = illuminate(gbuf[row, i, position_at], gbuf[row, i, position_at + 1],
                                      gbuf[row, i, position_at + 2], nx, ny, nz, cr, cg, cb, material, lights)
-                out[row, i, 0] = r
-                out[row, i, 1] = g
-                out[row, i, 2] = b
+                _store(quantized, out, out_8bit, row, i, r, g, b)
             elif how == RESOLVE_COPY:
-                out[row, i, 0] = gbuf[row, i, copy_from]
-                out[row, i, 1] = gbuf[row, i, copy_from + 1]
-                out[row, i, 2] = gbuf[row, i, copy_from + 2]
+                _store(quantized, out, out_8bit, row, i, gbuf[row, i, copy_from], gbuf[row, i, copy_from + 1],
+                       gbuf[row, i, copy_from + 2])
             else:
                 k = t if how == RESOLVE_TABLE else 0
-                out[row, i, 0] = colors[k, 0]
-                out[row, i, 1] = colors[k, 1]
-                out[row, i, 2] = colors[k, 2]
+                _store(quantized, out, out_8bit, row, i, colors[k, 0], colors[k, 1], colors[k, 2])
 
 
 @njit(cache=True)
