@@ -1,6 +1,8 @@
 """The explorer's page in a real headless browser (Debian's chromium and chromium-driver, through
 selenium): it loads with nothing from outside the machine, renders, follows a control, and its
-screenshot is README's docs/images/explorer.png.
+screenshot is README's docs/images/explorer.png: rewritten only by
+`python -m pytest tests/test_explore_browser.py --regen-golden` (look at it before committing); a
+plain run saves it in the test's temporary folder.
 
 Skipped, with the reason, only where no browser can be had: selenium not installed, or no
 chromium / chromedriver binary (.ci/run installs both: apt-get install chromium chromium-driver).
@@ -77,7 +79,7 @@ def _png(driver, element_id):
     return base64.b64decode(src.split(",", 1)[1])
 
 
-def test_page_renders_follows_a_control_and_is_screenshotted(server, browser):
+def test_page_renders_follows_a_control_and_is_screenshotted(server, browser, regen_golden, tmp_path):
     browser.get(server.url)
     count = _wait_for_frame(browser, 0)
     status = browser.find_element(By.ID, "status").text
@@ -118,9 +120,9 @@ def test_page_renders_follows_a_control_and_is_screenshotted(server, browser):
     # The screenshot of README: back to the default Gouraud | Phong pair.
     Select(browser.find_element(By.ID, "p-right")).select_by_value("phong")
     _wait_for_frame(browser, count)
-    SCREENSHOT.parent.mkdir(parents=True, exist_ok=True)
+    screenshot = SCREENSHOT if regen_golden else tmp_path / "explorer.png"
     height = browser.execute_script("return document.documentElement.scrollHeight;")
     browser.execute_cdp_cmd("Emulation.setDeviceMetricsOverride",
                             {"width": 1600, "height": int(height), "deviceScaleFactor": 1, "mobile": False})
-    assert browser.save_screenshot(str(SCREENSHOT))
-    assert SCREENSHOT.stat().st_size > 10_000
+    assert browser.save_screenshot(str(screenshot))
+    assert screenshot.stat().st_size > 10_000
