@@ -1,0 +1,119 @@
+"""The benchmark suite's quick mode runs end to end and writes its results with provenance.
+
+This is what CI exercises of benchmarks/ (the full run takes up to 30 minutes and is run by hand).
+The peer (llvmpipe through moderngl) and the plots (matplotlib) are optional: without them the run
+must still pass and say that it skipped them.
+"""
+import csv
+import io
+import json
+import math
+import re
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+REPO_ROOT = Path(__file__).resolve().parents[1]
+PROVENANCE_KEYS = ("date", "cpu", "cores", "python", "numpy", "numba", "polyshade", "command")
+
+
+@pytest.fixture(scope="module")
+def quick_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("bench")
+    t0 = time.perf_counter()
+    proc = subprocess.run([sys.executable, "-m", "benchmarks.run", "--quick", "--out", str(out)],
+                          cwd=REPO_ROOT, capture_output=True, text=True, timeout=300)
+    elapsed = time.perf_counter() - t0
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    return out, proc.stdout, elapsed
+
+
+def test_quick_mode_is_quick(quick_run):
+    _, stdout, elapsed = quick_run
+    # The first warm-up compiles every kernel when the Numba cache is empty (~15 s here); that is not
+    # the suite's own time, and the rest must stay well under a minute.
+    match = re.search(r"kernels warmed up in ([0-9.]+) s", stdout)
+    compile_s = float(match.group(1)) if match else 0.0
+    assert elapsed - compile_s < 60.0, f"quick mode took {elapsed:.1f} s ({compile_s:.1f} s of it warming up)"
+
+
+def test_every_results_file_has_provenance(quick_run):
+    out, _, _ = quick_run
+    md = sorted(out.glob("*.md"))
+    assert {p.name for p in md} >= {"report.md", "time_vs_error.md", "scaling.md", "peers.md"}
+    for path in md:
+        text = path.read_text()
+        for key in PROVENANCE_KEYS:
+            assert f"| {key} |" in text, (path.name, key)
+        assert "python -m benchmarks.run --quick" in text, path.name
+    for path in (out / "data").glob("*.csv"):
+        head = path.read_text().splitlines()[:len(PROVENANCE_KEYS) + 3]
+        for key in PROVENANCE_KEYS:
+            assert any(line.startswith(f"# {key}:") for line in head), (path.name, key)
+    data = json.loads((out / "data" / "results.json").read_text())
+    assert set(PROVENANCE_KEYS) <= set(data["provenance"])
+
+
+def _csv(path):
+    lines = [ln for ln in path.read_text().splitlines() if not ln.startswith("#")]
+    return list(csv.DictReader(io.StringIO("\n".join(lines))))
+
+
+def test_time_against_error_rows(quick_run):
+    out, _, _ = quick_run
+    rows = _csv(out / "data" / "time_vs_error.csv")
+    modes = {r["mode"] for r in rows}
+    assert modes == {"none", "flat", "gouraud", "phong"}
+    assert {r["surface"] for r in rows} >= {"sphere", "ellipsoid", "torus"}
+    for r in rows:
+        assert float(r["seconds_median"]) > 0.0
+        assert int(r["covered_both"]) > 0
+    # The accuracy ordering the renderer issue promises shows in the benchmark's figures too.
+    by = {(r["surface"], r["mesh"], r["width"], r["mode"]): float(r["mae"]) for r in rows}
+    key = ("sphere", "ico3", "128")
+    assert by[key + ("phong",)] < by[key + ("gouraud",)] < by[key + ("flat",)]
+    report = (out / "time_vs_error.md").read_text()
+    assert "## Conclusions" in report and "30 dB" in report
+
+
+def test_scaling_has_stages_and_exponents(quick_run):
+    out, _, _ = quick_run
+    rows = _csv(out / "data" / "scaling.csv")
+    assert {r["kind"] for r in rows} >= {"triangles", "resolution", "overdraw", "threads"}
+    assert any(k.startswith("stage_raster") for k in rows[0])
+    text = (out / "scaling.md").read_text()
+    assert "Growth exponents" in text
+    assert "images identical" in text and "**NO**" not in text  # 1 and 2 threads give the same image
+
+
+def test_peers_ran_or_said_why_not(quick_run):
+    out, stdout, _ = quick_run
+    text = (out / "peers.md").read_text()
+    if "peer llvmpipe skipped:" in text:
+        assert "peer llvmpipe skipped:" in stdout
+        return
+    assert "ratio polyshade / llvmpipe" in text
+    rows = json.loads((out / "data" / "results.json").read_text())["data"]["peers"]["rows"]
+    assert rows
+    for r in rows:
+        # Same SPEC, same shaders: the two renderers agree within SPEC's 1-unit rounding allowance.
+        assert r["only_llvmpipe"] + r["only_polyshade"] <= 0.001 * r["covered_both"] + 2, r
+        assert r["mae"] < 0.5 and r["max_abs"] <= 8, r
+        assert math.isfinite(r["ratio"]) and r["ratio"] > 0
+
+
+def test_plots_written_or_skipped(quick_run):
+    out, stdout, _ = quick_run
+    pngs = list(out.glob("*.png"))
+    if "plots skipped" in stdout:
+        assert not pngs
+        return
+    names = {p.name for p in pngs}
+    assert any(n.startswith("time_vs_error_") for n in names)
+    assert "heatmaps.png" in names and "scaling_triangles.png" in names
+    for p in pngs:
+        assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        assert p.stat().st_size < 400_000, p.name
