@@ -189,9 +189,12 @@ def prepare_mesh(vertices, triangles, scene=None):
 
 
 def render_timer(mesh, scene, threads):
+    """What a timed frame is: the prepared mesh rendered into the finished 8-bit framebuffer
+    (render_frame(output="uint8"): transform, cull, clip, raster, shade, quantise), the same job
+    llvmpipe's timed frame does into its RGBA8 framebuffer. Error figures use separate renders."""
     from polyshade.pipeline import render_frame
 
-    return lambda: render_frame(mesh, scene, threads=threads)
+    return lambda: render_frame(mesh, scene, threads=threads, output="uint8")
 
 
 def warm_up_kernels(threads=DEFAULT_THREADS):

@@ -16,7 +16,8 @@ less-than depth test, OpenGL's own near/far clipping:
   evaluated per fragment.
 
 Timing: llvmpipe frame = clear + draw + glFinish into an RGBA8 + 24-bit depth framebuffer (the
-finished framebuffer; read-back timed separately); polyshade frame = render_frame. The two are
+finished framebuffer; read-back timed separately); polyshade frame = render_frame into its 8-bit
+framebuffer (common.render_timer). The two are
 interleaved in one loop and the ratio is of their medians. Images: the same shaders draw once more
 into an RGBA32F framebuffer, read back, flipped to row 0 at the top, and compared with polyshade's
 intensities by SPEC's error figures (coverage from alpha), and llvmpipe's own RGBA8 output with
