@@ -94,6 +94,7 @@ def error_map(intensity, coverage, reference, reference_coverage):
 def run(cfg, threads=common.DEFAULT_THREADS):
     """Rows (dicts) of every configuration, plus heat-map arrays {(surface, label, mode, size): map}."""
     from polyshade.metrics import highlight_error, image_error, mach_band_measure
+    from polyshade.pipeline import render_frame
 
     rows, heatmaps = [], {}
     mesh_list = meshes(cfg)
@@ -123,7 +124,9 @@ def run(cfg, threads=common.DEFAULT_THREADS):
                 for mode in common.MODES:
                     times = all_times[(label, mode)]
                     t_med, stages = common.median(times), common.stage_medians(recs[(label, mode)].stats)
-                    frame = recs[(label, mode)].fn()  # images do not depend on timing: one more, untimed
+                    # Images do not depend on timing: one more, untimed, in float (the timed frames
+                    # are 8-bit framebuffers; the error figures want the intensities).
+                    frame = render_frame(prepared[(surface, label)], scenes[mode], threads=threads)
                     target = unlit if mode == "none" else lit
                     err = image_error(frame.intensity, target, frame.coverage, ref_cov)
                     hl = None if mode == "none" else highlight_error(frame.intensity, lit, frame.coverage, ref_cov, spec)

@@ -334,6 +334,7 @@ def compare(scenes, threads, repeats):
     """Rows of the side-by-side comparison of `scenes` [(label, kind, arg, mode, w, h)]."""
     from polyshade.image import to_output
     from polyshade.metrics import image_error, quantize
+    from polyshade.pipeline import render_frame
 
     mgl, ctx, info = open_context(threads)
     rows = []
@@ -354,7 +355,7 @@ def compare(scenes, threads, repeats):
             ps.reset()
             times, results = common.time_interleaved(fns, repeats, warmup=0)
             t_read, _ = common.time_call(gl.read8, max(3, repeats // 2), warmup=1)
-            frame = results["polyshade"]
+            frame = render_frame(mesh, scene, threads=threads)  # untimed, float: for the image difference
             gl_int, gl_cov = gl.image32()
             err = image_error(gl_int, frame.intensity, gl_cov, frame.coverage)
             gl8 = gl.read8()

@@ -48,13 +48,18 @@ def layers(n, width, height, order="back_to_front", grid=8, eye_z=3.0, fov_y=45.
 
 
 def extra_stage_times(frame, scene, repeats=3):
-    """{resolve, encode: median seconds} on a finished frame."""
+    """{resolve, encode: median seconds} on a finished frame. A frame timed into the 8-bit
+    framebuffer (common.render_timer) was quantised in its shade stage: its resolve is 0 here."""
     from polyshade.image import encode, to_output
 
-    times_r, img = common.time_call(lambda: to_output(frame.intensity, frame.coverage, srgb=scene.srgb),
-                                    repeats, warmup=1)
+    if frame.image is not None:
+        img, resolve = frame.image, 0.0
+    else:
+        times_r, img = common.time_call(lambda: to_output(frame.intensity, frame.coverage, srgb=scene.srgb),
+                                        repeats, warmup=1)
+        resolve = common.median(times_r)
     times_e, _ = common.time_call(lambda: encode(img, "frame.png"), repeats, warmup=1)
-    return {"resolve": common.median(times_r), "encode": common.median(times_e)}
+    return {"resolve": resolve, "encode": common.median(times_e)}
 
 
 def _rows(kind, mesh, scenes, threads, repeats, label, extra_stages=True, **fields):
@@ -150,7 +155,9 @@ def run_threads(cfg):
                 r.reset()
             times, frames = common.time_interleaved(recs, cfg.repeats, warmup=0)
             base = frames[cfg.thread_counts[0]]
-            identical = all(np.array_equal(base.intensity, f.intensity) and np.array_equal(base.coverage, f.coverage)
+            # The timed frames are 8-bit framebuffers (common.render_timer): compare those bytes.
+            assert base.image is not None, "the thread comparison needs the 8-bit framebuffer"
+            identical = all(np.array_equal(base.image, f.image) and np.array_equal(base.coverage, f.coverage)
                             for f in frames.values())
             for n in cfg.thread_counts:
                 rows.append({"kind": "threads", "label": label, "mode": mode, "width": w, "height": h,
