@@ -7,6 +7,7 @@ PNG plots, each with a provenance header.
 See benchmarks/README.md for what each part measures and how the peer (llvmpipe) is installed.
 """
 import argparse
+import contextlib
 import shlex
 import sys
 import time
@@ -127,7 +128,7 @@ def main(argv=None):
     data = {"config": cfg.name}
     scaling_rows, thread_rows = [], []
 
-    try:
+    with _part(report, 'jit', out):
         if "jit" in parts and cfg.jit:
             from benchmarks import jit
 
@@ -144,10 +145,8 @@ def main(argv=None):
         elif "jit" in parts:
             log("JIT compile time: skipped in quick mode (a fresh process compiling everything takes ~15 s); "
                 "run --full or --parts jit --full")
-    except Exception:  # noqa: BLE001 -- one broken part must not lose the others
-        part_failed(report, 'jit', out)
 
-    try:
+    with _part(report, 'accuracy', out):
         if "accuracy" in parts:
             from benchmarks import accuracy
 
@@ -187,10 +186,8 @@ def main(argv=None):
             report["sections"].append(("Time against error: conclusions", accuracy.conclusions(rows), "time_vs_error.md"))
             report["plots_accuracy"] = plot_lines
             report["timings"]["accuracy"] = time.perf_counter() - t0
-    except Exception:  # noqa: BLE001 -- one broken part must not lose the others
-        part_failed(report, 'accuracy', out)
 
-    try:
+    with _part(report, 'scaling', out):
         if "scaling" in parts:
             from benchmarks import scaling
 
@@ -198,10 +195,8 @@ def main(argv=None):
             log("scaling ...")
             scaling_rows = scaling.run(cfg, args.threads)
             report["timings"]["scaling"] = time.perf_counter() - t0
-    except Exception:  # noqa: BLE001 -- one broken part must not lose the others
-        part_failed(report, 'scaling', out)
 
-    try:
+    with _part(report, 'threads', out):
         if "threads" in parts:
             from benchmarks import scaling
 
@@ -209,10 +204,8 @@ def main(argv=None):
             log("threads ...")
             thread_rows = scaling.run_threads(cfg)
             report["timings"]["threads"] = time.perf_counter() - t0
-    except Exception:  # noqa: BLE001 -- one broken part must not lose the others
-        part_failed(report, 'threads', out)
 
-    try:
+    with _part(report, 'scaling report', out):
         if scaling_rows or thread_rows:
             from benchmarks import scaling
 
@@ -264,10 +257,8 @@ def main(argv=None):
             if thread_rows:
                 report["sections"].append(("Threads", scaling.threads_table(thread_rows), "scaling.md"))
             report["plots_scaling"] = plot_lines
-    except Exception:  # noqa: BLE001 -- one broken part must not lose the others
-        part_failed(report, 'scaling report', out)
 
-    try:
+    with _part(report, 'peers', out):
         if "peers" in parts:
             from benchmarks import peers
 
@@ -299,8 +290,6 @@ def main(argv=None):
             report["sections"].append(("Peers", body if res["skipped"] else
                                        peers.ratio_table(res["rows"] + res.get("thread_rows", [])), "peers.md"))
             report["timings"]["peers"] = time.perf_counter() - t0
-    except Exception:  # noqa: BLE001 -- one broken part must not lose the others
-        part_failed(report, 'peers', out)
 
     total = time.perf_counter() - t_start
     report["timings"]["total"] = total
@@ -311,6 +300,16 @@ def main(argv=None):
         log(f"failed parts: {', '.join(report['failed'])}")
         return 1
     return 0
+
+
+@contextlib.contextmanager
+def _part(report, name, out):
+    """Run one part of the suite; a part that fails is reported and the run goes on (one broken
+    part must not lose the others)."""
+    try:
+        yield
+    except Exception:  # noqa: BLE001 -- deliberately broad: any failure of a part is reported
+        part_failed(report, name, out)
 
 
 def part_failed(report, name, out):
