@@ -164,8 +164,19 @@ def render_frame(mesh, scene, threads=None, aovs=(), output="float"):
         raise SceneError(f"unknown output {sorted(unknown)[0]!r}; choose from {', '.join(AOVS)}")
     if scene.vertex_colors and mesh.vertex_colors is None:
         raise MeshError(f"{mesh.path}: the mesh has no vertex colours (vertex_colors needs them)")
-    if threads is not None:
-        numba.set_num_threads(int(threads))
+    if threads is None:
+        return _render(mesh, scene, aovs, quantized)
+    # The thread count is Numba's (per calling thread) setting: set it for this frame only.
+    previous = numba.get_num_threads()
+    numba.set_num_threads(int(threads))
+    try:
+        return _render(mesh, scene, aovs, quantized)
+    finally:
+        numba.set_num_threads(previous)
+
+
+def _render(mesh, scene, aovs, quantized):
+    """render_frame's stages, on validated arguments."""
     timer = _StageTimer()
     width, height = scene.width, scene.height
     mode = scene.mode

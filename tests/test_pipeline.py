@@ -226,3 +226,12 @@ def test_uint8_framebuffer_equals_quantised_intensity(sphere, mode, extra):
     assert direct.intensity is None and direct.image.dtype == np.uint8
     assert np.array_equal(direct.image, quantize(floats.intensity))
     assert np.array_equal(direct.coverage, floats.coverage)
+
+
+def test_threads_apply_to_one_frame_only(sphere):
+    import numba
+
+    before = numba.get_num_threads()
+    frame = render_frame(sphere, _scene(), threads=1)
+    assert frame.stats["threads"] == 1
+    assert numba.get_num_threads() == before
