@@ -36,17 +36,22 @@ class ImageError:
                 f"only reference {self.only_reference}")
 
 
-def _as_8bit_rgb(image, what):
-    """(H, W, 3) int32 RGB in 8-bit units from uint8 RGB/RGBA or float intensities (quantised)."""
+def _as_uint8_rgb(image, what):
+    """(H, W, 3) uint8 RGB in 8-bit units from uint8 RGB/RGBA or float intensities (quantised)."""
     image = np.asarray(image)
     if image.ndim != 3 or image.shape[2] not in (3, 4):
         raise ValueError(f"{what} must be (H, W, 3) or (H, W, 4), got shape {image.shape}")
     rgb = image[..., :3]
     if image.dtype == np.uint8:
-        return rgb.astype(np.int32)
+        return rgb
     if np.issubdtype(image.dtype, np.floating):
-        return quantize(rgb).astype(np.int32)
+        return quantize(rgb)
     raise ValueError(f"{what} must be uint8 or float, got {image.dtype}")
+
+
+def _as_8bit_rgb(image, what):
+    """(H, W, 3) int32 RGB in 8-bit units from uint8 RGB/RGBA or float intensities (quantised)."""
+    return _as_uint8_rgb(image, what).astype(np.int32)
 
 
 def _as_8bit_float(image, what):
@@ -79,8 +84,8 @@ def image_error(image, reference, coverage=None, reference_coverage=None, mask=N
     mask: optional (H, W) bool restricting every figure, counts included, to those pixels
     (`highlight_error` uses it).
     """
-    img = _as_8bit_rgb(image, "image")
-    ref = _as_8bit_rgb(reference, "reference")
+    img = _as_uint8_rgb(image, "image")
+    ref = _as_uint8_rgb(reference, "reference")
     if img.shape != ref.shape:
         raise ValueError(f"image {img.shape[:2]} and reference {ref.shape[:2]} differ in size")
     cov = _coverage(coverage, image, "image")
@@ -95,10 +100,11 @@ def image_error(image, reference, coverage=None, reference_coverage=None, mask=N
     if n_both == 0:
         mae = max_abs = psnr = math.nan
     else:
-        diff = np.abs(img[both] - ref[both]).astype(np.float64)  # (n_both, 3)
-        mae = float(diff.mean())
+        # Differences of 8-bit values fit int16, their squares int32: no float copy of the frame.
+        diff = np.abs(img[both].astype(np.int16) - ref[both])  # (n_both, 3)
+        mae = float(diff.mean(dtype=np.float64))
         max_abs = float(diff.max())
-        mse = float((diff * diff).mean())
+        mse = float(np.square(diff, dtype=np.int32).mean(dtype=np.float64))
         psnr = math.inf if mse == 0.0 else 10.0 * math.log10(255.0 * 255.0 / mse)
     return ImageError(mae=mae, max_abs=max_abs, psnr=psnr, covered_both=n_both,
                       only_image=int((cov & ~ref_cov).sum()), only_reference=int((ref_cov & ~cov).sum()))
