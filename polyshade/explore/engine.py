@@ -344,11 +344,16 @@ def frame_json(result: dict) -> dict:
 
 
 def warm_up(explorer: Explorer) -> None:
-    """Compile / load the kernels of every mode with a small frame, so the first slider move is fast."""
+    """Load (or compile) the kernels of every mode with a small render, so the first slider move is
+    fast. Renders only, under the render lock: no PNG is encoded, so a server stopped while this
+    runs exits quietly (the encoder pool is shut down at exit and would refuse the work)."""
     from .params import parse_query
 
-    for left, right in (("gouraud", "phong"), ("flat", "none")):
+    query = parse_query("width=64&height=64")
+    mesh = explorer.mesh_for(query)
+    for mode in ("gouraud", "phong", "flat", "none"):
         try:
-            explorer.frame(parse_query(f"left={left}&right={right}&width=64&height=64"))
-        except ParamError:
+            with explorer.render_lock:
+                explorer._render(mesh, explorer.scene_for(query, mesh, mode))
+        except PolyshadeError:
             pass
