@@ -1,5 +1,6 @@
 """`polyshade render`: one mesh to one image (and, on request, its depth, normals and coverage)."""
 import os
+import sys
 
 import click
 
@@ -94,7 +95,7 @@ def render(model, output, alpha, ssaa, aovs, dump_scene, threads, stats, verbose
     result = to_output(frame, alpha=alpha, float_output=(kind == "float"), srgb=scene.srgb)
     if to_stdout:
         data = image.encode(result, "stdout.png")
-        stream = click.get_binary_stream("stdout")
+        stream = sys.stdout.buffer  # the binary side of stdout (click.get_binary_stream is deprecated)
         stream.write(data)
         stream.flush()
     else:
