@@ -237,7 +237,7 @@ def _render(mesh, scene, aovs, quantized):
                                  n_vertices, draw_tris, draw_face, draw_facing)
     timer.lap("clip_cull")
 
-    # Per-vertex channels the mode interpolates (layout: see _VertexChannels).
+    # Per-vertex channels the mode interpolates (layout: see _ChannelLayout).
     material, lights = pack_lighting(scene, np.asarray(camera.eye, dtype=np.float64))
     layout = _ChannelLayout(mode, scene.vertex_colors, "normal" in aovs)
     two_sided = bool((draw_facing < 0).any())
@@ -245,12 +245,12 @@ def _render(mesh, scene, aovs, quantized):
     channels, channels_back = _vertex_channels(layout, shading, surface_colors, two_sided, material, lights)
     n_channels = layout.size
     extra_channels = np.empty((n_extra, n_channels))
-    clip_kernels.interpolate_extra(channels, triangles, extra_source, extra_weights, extra_channels)
-    if channels_back is channels:
-        extra_channels_back = extra_channels
-    else:
-        extra_channels_back = np.empty((n_extra, n_channels))
-        clip_kernels.interpolate_extra(channels_back, triangles, extra_source, extra_weights, extra_channels_back)
+    extra_channels_back = extra_channels if channels_back is channels else np.empty((n_extra, n_channels))
+    if n_extra:  # only frames that clipped need it (and only they pay for compiling it)
+        clip_kernels.interpolate_extra(channels, triangles, extra_source, extra_weights, extra_channels)
+        if extra_channels_back is not extra_channels:
+            clip_kernels.interpolate_extra(channels_back, triangles, extra_source, extra_weights,
+                                           extra_channels_back)
     timer.lap("vertex_shade")
 
     # 4. raster stage.

@@ -608,3 +608,33 @@ def test_a_failed_run_keeps_an_existing_output(tmp_path):
     cli("render", tmp_path / "missing.obj", "-o", out, expect=1)
     assert out.read_bytes() == b"old"
     assert sorted(os.listdir(tmp_path)) == ["keep.png"]
+
+
+def test_first_compile_is_announced_once_on_a_terminal_only(monkeypatch, capsys):
+    import sys
+
+    import polyshade.kernels
+    from polyshade.cli._common import note_first_compile
+
+    monkeypatch.setattr(polyshade.kernels, "cache_is_warm", lambda: False)
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: True, raising=False)
+    note_first_compile()
+    assert "compiling the rendering kernels" in capsys.readouterr().err
+    monkeypatch.setattr(polyshade.kernels, "cache_is_warm", lambda: True)
+    note_first_compile()
+    assert capsys.readouterr().err == ""                      # a warm cache: nothing to say
+    monkeypatch.setattr(polyshade.kernels, "cache_is_warm", lambda: False)
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: False, raising=False)
+    note_first_compile()
+    assert capsys.readouterr().err == ""                      # not a terminal: quiet
+
+
+def test_cache_is_warm_after_a_render():
+    import polyshade.kernels
+    from polyshade.mesh import Mesh
+    from polyshade.pipeline import render_frame
+    from polyshade.primitives import icosphere
+    from polyshade.scene import load_scene
+
+    render_frame(Mesh.from_arrays(*icosphere(0)), load_scene({"width": 8, "height": 8}))
+    assert polyshade.kernels.cache_is_warm()

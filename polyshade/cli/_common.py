@@ -18,6 +18,15 @@ def report(message):
     click.echo(message, err=True)
 
 
+def note_first_compile():
+    """Before the first render of a fresh install, say once that the kernels are being compiled
+    (it takes about ten seconds, once). Only on a terminal: scripts and pipes stay quiet."""
+    from ..kernels import cache_is_warm
+
+    if sys.stderr.isatty() and not cache_is_warm():
+        report("polyshade: compiling the rendering kernels (first run only, about 10 s) ...")
+
+
 def fail_cleanly(command):
     """Turn a PolyshadeError into its one-line message and exit code: the only place that does."""
 

@@ -1,7 +1,7 @@
 """`polyshade compare`: the shading methods side by side, labelled, with optional error heat maps."""
 import click
 
-from ._common import MODES, fail_cleanly, report
+from ._common import MODES, fail_cleanly, note_first_compile, report
 from .options import scene_from_options, scene_options, threads_option
 
 
@@ -63,6 +63,7 @@ def compare(model, output, modes, diff_to, assume_sphere, heat_scale, threads, v
     scene = scene_from_options(opts)
     image.check_writable(output)
     path, mesh = load_model(model, scene)
+    note_first_compile()
     result = compare_modes(mesh, scene, modes, diff_to=diff_to, assume_sphere=assume_sphere,
                            heat_scale=heat_scale, threads=threads, title=os.path.basename(path))
     image.write_image(output, result.image)

@@ -4,7 +4,7 @@ import sys
 
 import click
 
-from ._common import fail_cleanly, report
+from ._common import fail_cleanly, note_first_compile, report
 
 
 @click.command()
@@ -41,6 +41,7 @@ def explore(model, host, port, open_browser, threads, verbose):
         report(f"polyshade explore: warning: listening on {host}, not a loopback address: anyone who can "
                f"reach this machine can use the explorer (and make it render)")
     try:
+        note_first_compile()
         server = make_server(Explorer(mesh, threads=threads), host, port, verbose=verbose)
     except OSError as error:
         raise OutputError(f"cannot listen on {host}:{port}: {error.strerror or error}") from None

@@ -4,7 +4,7 @@ import sys
 
 import click
 
-from ._common import fail_cleanly, report
+from ._common import fail_cleanly, note_first_compile, report
 from .options import scene_from_options, scene_options, threads_option
 
 
@@ -90,6 +90,7 @@ def render(model, output, alpha, ssaa, aovs, dump_scene, threads, stats, verbose
                    f"a scene; give {'it' if len(ignored) == 1 else 'them'} again when rendering the dumped scene")
         return
 
+    note_first_compile()
     frame = render_filtered(mesh, scene, factor, threads=threads, aovs=aov_names, quantized=(kind == "image"))
     rendered = time.perf_counter()
     result = to_output(frame, alpha=alpha, float_output=(kind == "float"), srgb=scene.srgb)

@@ -1,7 +1,7 @@
 """`polyshade turntable`: the mesh turning about the vertical axis, as a .gif or .mp4."""
 import click
 
-from ._common import MODES, fail_cleanly, report
+from ._common import MODES, fail_cleanly, note_first_compile, report
 from .options import scene_from_options, scene_options, threads_option
 
 
@@ -52,6 +52,7 @@ def turntable(model, output, frames, degrees, fps, world_lights, ssaa, threads, 
     check_factor(ssaa, scene)
     check_output(output)
     path, mesh = load_model(model, scene)
+    note_first_compile()
     started = time.perf_counter()
     show = sys.stderr.isatty() if progress is None else progress
     if show:

@@ -44,3 +44,13 @@ def _drop_stale_cache():
 
 
 _drop_stale_cache()
+
+
+def cache_is_warm():
+    """Whether the edge walker's compiled code is in Numba's on-disk cache (so a render will load
+    kernels rather than compile them). A guess for messages only; False when it cannot tell."""
+    cache = os.environ.get("NUMBA_CACHE_DIR") or os.path.join(_HERE, "__pycache__")
+    for _root, _dirs, files in os.walk(cache):
+        if any(name.startswith("edgewalk.rasterize") and name.endswith(".nbi") for name in files):
+            return True
+    return False

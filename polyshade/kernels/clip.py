@@ -50,7 +50,9 @@ def guard_factors(width, height):
     return 1.0 + 2.0 * GUARD_BAND_PX / width, 1.0 + 2.0 * GUARD_BAND_PX / height
 
 
-@njit(cache=True, parallel=True)
+# Serial, like build_draw_list: a matrix product and a divide per vertex is a few ms for a million
+# vertices, less than what a parallel kernel adds to the first run's compile time.
+@njit(cache=True)
 def project_vertices(positions, view_projection, width, height, gx, gy, clip, screen, fixed, outcode):
     """Transform to clip space, divide by w, apply the viewport and snap, in one pass.
 
@@ -61,7 +63,7 @@ def project_vertices(positions, view_projection, width, height, gx, gy, clip, sc
     fixed = 0 (never used: their triangles go to the clipper).
     """
     m = view_projection
-    for v in prange(positions.shape[0]):
+    for v in range(positions.shape[0]):
         px = positions[v, 0]
         py = positions[v, 1]
         pz = positions[v, 2]
@@ -339,7 +341,9 @@ def clip_triangles(clip, triangles, faces, perspective, width, height, gx, gy,
     return n_extra, n_pieces
 
 
-@njit(cache=True, parallel=True)
+# Serial: a few stores per triangle (a few ms for a million), while a parallel kernel costs about 1.5 s
+# more to compile on the first run (issue 8's cold-start budget).
+@njit(cache=True)
 def build_draw_list(triangles, status, facing, offsets, clip_slot, piece_offsets, pieces, n_mesh_vertices,
                     draw_tris, draw_face, draw_facing):
     """Write the draw list in file order: each drawn face once, each clipped face as its pieces.
@@ -348,7 +352,7 @@ def build_draw_list(triangles, status, facing, offsets, clip_slot, piece_offsets
     clipped ones (-1 otherwise); piece_offsets: first piece of each clipped face. Piece vertex
     indices are shifted by n_mesh_vertices so that draw_tris indexes [mesh vertices | extra vertices].
     """
-    for f in prange(triangles.shape[0]):
+    for f in range(triangles.shape[0]):
         s = status[f]
         slot = offsets[f]
         if s == ST_DRAW:
