@@ -36,17 +36,20 @@ class ImageError:
                 f"only reference {self.only_reference}")
 
 
-def _as_uint8_rgb(image, what):
-    """(H, W, 3) uint8 RGB in 8-bit units from uint8 RGB/RGBA or float intensities (quantised)."""
+def _rgb(image, what):
+    """(rgb (H, W, 3) view, is_uint8) of an (H, W, 3|4) uint8 or float image; ValueError otherwise."""
     image = np.asarray(image)
     if image.ndim != 3 or image.shape[2] not in (3, 4):
         raise ValueError(f"{what} must be (H, W, 3) or (H, W, 4), got shape {image.shape}")
-    rgb = image[..., :3]
-    if image.dtype == np.uint8:
-        return rgb
-    if np.issubdtype(image.dtype, np.floating):
-        return quantize(rgb)
-    raise ValueError(f"{what} must be uint8 or float, got {image.dtype}")
+    if image.dtype != np.uint8 and not np.issubdtype(image.dtype, np.floating):
+        raise ValueError(f"{what} must be uint8 or float, got {image.dtype}")
+    return image[..., :3], image.dtype == np.uint8
+
+
+def _as_uint8_rgb(image, what):
+    """(H, W, 3) uint8 RGB in 8-bit units from uint8 RGB/RGBA or float intensities (quantised)."""
+    rgb, is_uint8 = _rgb(image, what)
+    return rgb if is_uint8 else quantize(rgb)
 
 
 def _as_8bit_rgb(image, what):
@@ -56,15 +59,10 @@ def _as_8bit_rgb(image, what):
 
 def _as_8bit_float(image, what):
     """(H, W, 3) float64 RGB in 8-bit units: uint8 as is, float intensities clamped and scaled, unrounded."""
-    image = np.asarray(image)
-    if image.ndim != 3 or image.shape[2] not in (3, 4):
-        raise ValueError(f"{what} must be (H, W, 3) or (H, W, 4), got shape {image.shape}")
-    rgb = image[..., :3]
-    if image.dtype == np.uint8:
+    rgb, is_uint8 = _rgb(image, what)
+    if is_uint8:
         return rgb.astype(np.float64)
-    if np.issubdtype(image.dtype, np.floating):
-        return np.clip(rgb.astype(np.float64), 0.0, 1.0) * 255.0
-    raise ValueError(f"{what} must be uint8 or float, got {image.dtype}")
+    return np.clip(rgb.astype(np.float64), 0.0, 1.0) * 255.0
 
 
 def _coverage(coverage, image, what):

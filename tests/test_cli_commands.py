@@ -11,7 +11,7 @@ import pytest
 from click.testing import CliRunner
 
 from polyshade.cli import main
-from test_cli import CUBE, MESHES, SPHERE, _check, _check_bad_run, _describe, _run, cli, read
+from test_cli import CUBE, SPHERE, _check, _check_bad_run, _describe, _run, cli, read
 
 TILE = ["--size", "48x40"]
 

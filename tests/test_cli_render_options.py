@@ -3,7 +3,6 @@
 Helpers come from tests/test_cli.py (CliRunner with stdout and stderr apart, the bad-input checks).
 Images are small so that the file runs in seconds.
 """
-import inspect
 import io
 import json
 import shutil
@@ -15,15 +14,8 @@ import pytest
 from click.testing import CliRunner
 
 from polyshade.cli import main
-from polyshade.image import quantize
-from test_cli import CUBE, SMALL, SPHERE, _check, _check_bad_run, _describe, _run, cli, colours, coverage, read
+from test_cli import SMALL, SPHERE, _check, _check_bad_run, _describe, _run, cli, colours, coverage, read
 
-
-
-def _pipeline_has_aovs():
-    from polyshade.pipeline import render_frame
-
-    return "aovs" in inspect.signature(render_frame).parameters
 
 
 def render(out, *args, mesh=SPHERE):
@@ -137,7 +129,6 @@ def test_aov_beside_a_jpg_is_png(tmp_path):
     assert read(tmp_path / "x.coverage.png").shape == (48, 64)
 
 
-@pytest.mark.skipif(not _pipeline_has_aovs(), reason="waiting for pipeline support (render_frame aovs=)")
 def test_aov_normal(tmp_path):
     out = tmp_path / "n.png"
     cli("render", SPHERE, *SMALL, "--eye", "0,0,3", "--aov", "normal,coverage", "-o", out)
@@ -153,14 +144,6 @@ def test_aov_normal(tmp_path):
 def _npy_normal(tmp_path):
     cli("render", SPHERE, *SMALL, "--eye", "0,0,3", "--aov", "normal", "-o", tmp_path / "n.npy")
     return tmp_path / "n.normal.npy"
-
-
-def test_aov_normal_without_pipeline_support_is_one_line(tmp_path):
-    if _pipeline_has_aovs():
-        pytest.skip("the pipeline supports the normal AOV")
-    result = cli("render", SPHERE, *SMALL, "--aov", "normal", "-o", tmp_path / "x.png", expect=1)
-    assert "normal" in result.stderr and len(result.stderr.strip().splitlines()) == 1
-    assert list(tmp_path.iterdir()) == []
 
 
 # ---------------------------------------------------------------------------------------------

@@ -198,7 +198,7 @@ def test_wireframe_shows_visible_edges_and_hides_hidden_ones():
     plain = render_frame(mesh, scene.with_overrides(wireframe=False))
     assert np.array_equal(frame.coverage, plain.coverage)     # the overlay does not change coverage
     rows, cols = np.nonzero(frame.coverage)
-    r0, r1, c0, c1 = rows.min(), rows.max(), cols.min(), cols.max()
+    r0, r1, c0 = rows.min(), rows.max(), cols.min()
     size = r1 - r0
     near = lambda r, c: lines[r - 1:r + 2, c - 1:c + 2].any()  # noqa: E731
     ks = range(size // 8, size - size // 8)

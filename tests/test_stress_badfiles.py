@@ -11,7 +11,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from polyshade.errors import MeshError
-from polyshade.mesh import load_mesh, read_obj, read_ply
+from polyshade.mesh import read_obj, read_ply
 
 number = st.one_of(st.floats(allow_nan=True, allow_infinity=True, width=64).map(repr),
                    st.integers(-5, 5).map(str), st.sampled_from(["nan", "-inf", "1e400", "x", "", "1e-400"]))

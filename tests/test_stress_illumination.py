@@ -5,7 +5,7 @@ import pytest
 
 from polyshade.errors import SceneError
 from polyshade.scene import load_scene
-from stresshelp import MODES, assert_finite_frame, frame, mesh
+from stresshelp import assert_finite_frame, frame, mesh
 
 TRI = mesh([[0, 0, 0], [1, 0, 0], [0, 1, 0.0]], [[0, 1, 2]])
 CAM = {"eye": [0.3, 0.3, 2.0], "target": [0.3, 0.3, 0.0], "near": 0.01}

@@ -3,7 +3,6 @@ holds: bytes per pixel measured with tracemalloc, the largest image that fits in
 it, and (under --runslow) a big render."""
 import tracemalloc
 
-import numpy as np
 import pytest
 
 from polyshade.primitives import icosphere

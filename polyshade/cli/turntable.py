@@ -1,7 +1,7 @@
 """`polyshade turntable`: the mesh turning about the vertical axis, as a .gif or .mp4."""
 import click
 
-from ._common import MODES, fail_cleanly, note_first_compile, report
+from ._common import fail_cleanly, note_first_compile, report
 from .options import scene_from_options, scene_options, threads_option
 
 

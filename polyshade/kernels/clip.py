@@ -11,8 +11,6 @@ The result is a *draw list*: triangles in file order (a clipped triangle replace
 fan of its clipped polygon) whose vertex indices point into the mesh's vertices (index < k) or
 into the extra vertices the clipper made (index k + e).
 """
-import math
-
 import numpy as np
 from numba import njit, prange
 
