@@ -68,15 +68,71 @@ def _edge_start(xa, ya, xb, yb, row):
     return q, r, q_step, r_step, d
 
 
-@njit(cache=True)
-def _walk_rows(row_from, row_to, left_is_long,
-               lq, lr, lqs, lrs, ld, sq, sr, sqs, srs, sd,
-               t, width, fx0, fy0, n_q, use_w, n_channels, base, q0, dqdx, dqdy, cur,
-               depth, tri_id, gbuf, counters, band):
+@njit(cache=True, inline="always")
+def _span_depth(row, i0, i1, t, z, dz, iw, diw, use_w, depth, tri_id, span_w):
+    """Depth-test pixels [i0, i1) of `row` against triangle t, whose depth at i0 is z (step dz).
+
+    Where the test passes, writes depth and tri_id, and, when use_w, the pixel's w (1 / the
+    stepped 1/w, starting at iw, step diw) into span_w[i - i0] for the channel passes.
+    Returns how many pixels passed. Every quantity is a scalar so that it stays in a register.
+    """
+    written = 0
+    for i in range(i0, i1):
+        if z < depth[row, i] and z <= 1.0:
+            depth[row, i] = z
+            tri_id[row, i] = t
+            written += 1
+            if use_w:
+                span_w[i - i0] = 1.0 / iw
+        z += dz
+        iw += diw
+    return written
+
+
+@njit(cache=True, inline="always")
+def _span_channels(row, i0, i1, t, first, count, q0, dqdx, dqdy, px, py, use_w, tri_id, gbuf, span_w):
+    """Write channels [first, first + count) (count <= 3) of the pixels of the span that triangle t won.
+
+    Each channel starts from its plane equation at pixel centre (px, py) (offsets from the
+    triangle's top vertex) and is stepped by its x-gradient at every pixel, as in the depth pass.
+    """
+    c0 = q0[first] + dqdx[first] * px + dqdy[first] * py
+    d0 = dqdx[first]
+    c1 = 0.0
+    d1 = 0.0
+    c2 = 0.0
+    d2 = 0.0
+    if count > 1:
+        c1 = q0[first + 1] + dqdx[first + 1] * px + dqdy[first + 1] * py
+        d1 = dqdx[first + 1]
+    if count > 2:
+        c2 = q0[first + 2] + dqdx[first + 2] * px + dqdy[first + 2] * py
+        d2 = dqdx[first + 2]
+    for i in range(i0, i1):
+        if tri_id[row, i] == t:
+            w = span_w[i - i0] if use_w else 1.0
+            gbuf[row, i, first] = c0 * w
+            if count > 1:
+                gbuf[row, i, first + 1] = c1 * w
+            if count > 2:
+                gbuf[row, i, first + 2] = c2 * w
+        c0 += d0
+        c1 += d1
+        c2 += d2
+
+
+@njit(cache=True, inline="always")
+def _walk_rows(row_from, row_to, left_is_long, lq, lr, lqs, lrs, ld, sq, sr, sqs, srs, sd,
+               t, width, fx0, fy0, zq, iwq, q0, dqdx, dqdy, use_w, depth, tri_id, gbuf, span_w):
     """Draw rows [row_from, row_to) between the long edge (l*) and a short edge (s*).
 
-    Returns the long and short edge states after the last row so the walk can continue.
+    zq, iwq: (value at the top vertex, d/dx, d/dy) of depth and of 1/w; q0, dqdx, dqdy: the
+    channels' planes (channel / w when use_w). Returns the edge states after the last row (so the
+    walk can continue) and the counts (samples covered, samples that passed the depth test).
     """
+    n_channels = gbuf.shape[2]
+    covered = 0
+    written = 0
     for row in range(row_from, row_to):
         if left_is_long:
             i_left, i_right = lq, sq
@@ -85,27 +141,18 @@ def _walk_rows(row_from, row_to, left_is_long,
         i0 = max(i_left, 0)
         i1 = min(i_right, width)
         if i0 < i1:
-            yc = row + 0.5
-            px = i0 + 0.5
             # Direct evaluation at the span start; incremental steps along the span.
-            for q in range(n_q):
-                cur[q] = q0[q] + dqdx[q] * (px - fx0) + dqdy[q] * (yc - fy0)
-            counters[band, 0] += i1 - i0
-            for i in range(i0, i1):
-                z = cur[0]
-                if z < depth[row, i] and z <= 1.0:
-                    depth[row, i] = z
-                    tri_id[row, i] = t
-                    counters[band, 1] += 1
-                    if use_w:
-                        w = 1.0 / cur[1]
-                        for ch in range(n_channels):
-                            gbuf[row, i, ch] = cur[base + ch] * w
-                    else:
-                        for ch in range(n_channels):
-                            gbuf[row, i, ch] = cur[base + ch]
-                for q in range(n_q):
-                    cur[q] += dqdx[q]
+            px = i0 + 0.5 - fx0
+            py = row + 0.5 - fy0
+            z = zq[0] + zq[1] * px + zq[2] * py
+            iw = iwq[0] + iwq[1] * px + iwq[2] * py
+            covered += i1 - i0
+            passed = _span_depth(row, i0, i1, t, z, zq[1], iw, iwq[1], use_w, depth, tri_id, span_w)
+            written += passed
+            if passed:
+                for first in range(0, n_channels, 3):
+                    _span_channels(row, i0, i1, t, first, min(3, n_channels - first), q0, dqdx, dqdy,
+                                   px, py, use_w, tri_id, gbuf, span_w)
         # Step both edges one row down, exactly.
         lq += lqs
         lr -= lrs
@@ -117,12 +164,7 @@ def _walk_rows(row_from, row_to, left_is_long,
         if sr < 0:
             sr += sd
             sq += 1
-    return lq, lr, sq, sr
-
-
-@njit(cache=True)
-def _fetch(v, n_mesh, screen, extra_screen, col):
-    return screen[v, col] if v < n_mesh else extra_screen[v - n_mesh, col]
+    return lq, lr, sq, sr, covered, written
 
 
 @njit(cache=True, parallel=True)
@@ -140,15 +182,18 @@ def rasterize(screen, fixed, extra_screen, extra_fixed, channels, channels_back,
     depth: (H, W) float64, set to +inf and then the depth of the visible surface; tri_id: (H, W)
     int32, set to -1 and then the draw-list index of the visible triangle (each band initialises
     its own rows: no separate pass over the frame); gbuf: (H, W, C) float64, gets the interpolated
-    channels of the visible triangle (untouched where tri_id is -1). counters: (n_bands, 2) int64, zeroed: samples covered, samples that
-    passed the depth test.
+    channels of the visible triangle (untouched where tri_id is -1). counters: (n_bands, 2) int64:
+    samples covered, samples that passed the depth test, per band.
+
+    Each span is walked once for depth (and 1/w), then once per group of three channels over the
+    pixels it won: every interpolated quantity then lives in a register, where one loop over all
+    channels kept them in memory and reloaded them after every store. Counts are kept per band in
+    locals and stored once, because neighbouring bands' counters share a cache line.
     """
     height, width = depth.shape
     n_channels = gbuf.shape[2]
     n_mesh = screen.shape[0]
     use_w = perspective and n_channels > 0
-    base = 2 if use_w else 1
-    n_q = base + n_channels
     for band in prange(n_bands):
         row_lo = band * height // n_bands
         row_hi = (band + 1) * height // n_bands
@@ -159,11 +204,15 @@ def rasterize(screen, fixed, extra_screen, extra_fixed, channels, channels_back,
         xs = np.empty(3, np.int64)
         ys = np.empty(3, np.int64)
         order = np.empty(3, np.int64)
-        vals = np.empty((3, n_q))
-        q0 = np.empty(n_q)
-        dqdx = np.empty(n_q)
-        dqdy = np.empty(n_q)
-        cur = np.empty(n_q)
+        zq = np.empty(3)
+        iwq = np.empty(3)
+        vals = np.empty((3, max(n_channels, 1)))
+        q0 = np.empty(max(n_channels, 1))
+        dqdx = np.empty(max(n_channels, 1))
+        dqdy = np.empty(max(n_channels, 1))
+        span_w = np.empty(width)
+        band_covered = 0
+        band_written = 0
         for t in range(draw_tris.shape[0]):
             for c in range(3):
                 v = draw_tris[t, c]
@@ -195,19 +244,6 @@ def rasterize(screen, fixed, extra_screen, extra_fixed, channels, channels_back,
             left_is_long = area2 > 0
 
             # Plane set-up over the snapped triangle, relative to the top vertex, in pixels.
-            back = draw_facing[t] < 0
-            for c_idx in range(3):
-                v = draw_tris[t, order[c_idx]]
-                vals[c_idx, 0] = _fetch(v, n_mesh, screen, extra_screen, 2)
-                inv_w = _fetch(v, n_mesh, screen, extra_screen, 3) if use_w else 1.0
-                if use_w:
-                    vals[c_idx, 1] = inv_w
-                for ch in range(n_channels):
-                    if v < n_mesh:
-                        value = channels_back[v, ch] if back else channels[v, ch]
-                    else:
-                        value = extra_channels_back[v - n_mesh, ch] if back else extra_channels[v - n_mesh, ch]
-                    vals[c_idx, base + ch] = value * inv_w
             fx0 = x0 / SUBPIXEL
             fy0 = y0 / SUBPIXEL
             ex1 = (x1 - x0) / SUBPIXEL
@@ -215,26 +251,80 @@ def rasterize(screen, fixed, extra_screen, extra_fixed, channels, channels_back,
             ex2 = (x2 - x0) / SUBPIXEL
             ey2 = (y2 - y0) / SUBPIXEL
             inv_area = SUBPIXEL * SUBPIXEL / area2
-            for q in range(n_q):
-                d1 = vals[1, q] - vals[0, q]
-                d2 = vals[2, q] - vals[0, q]
-                q0[q] = vals[0, q]
-                dqdx[q] = (d1 * ey2 - d2 * ey1) * inv_area
-                dqdy[q] = (d2 * ex1 - d1 * ex2) * inv_area
+            va = draw_tris[t, a]
+            vb = draw_tris[t, b]
+            vc = draw_tris[t, c]
+            za = _fetch(va, n_mesh, screen, extra_screen, 2)
+            zb = _fetch(vb, n_mesh, screen, extra_screen, 2)
+            zc = _fetch(vc, n_mesh, screen, extra_screen, 2)
+            _plane(za, zb, zc, ex1, ey1, ex2, ey2, inv_area, zq)
+            wa = wb = wc = 1.0
+            if use_w:
+                wa = _fetch(va, n_mesh, screen, extra_screen, 3)
+                wb = _fetch(vb, n_mesh, screen, extra_screen, 3)
+                wc = _fetch(vc, n_mesh, screen, extra_screen, 3)
+            _plane(wa, wb, wc, ex1, ey1, ex2, ey2, inv_area, iwq)
+            if n_channels:
+                back = draw_facing[t] < 0
+                _vertex_values(va, n_mesh, back, channels, channels_back, extra_channels, extra_channels_back,
+                               wa, vals, 0)
+                _vertex_values(vb, n_mesh, back, channels, channels_back, extra_channels, extra_channels_back,
+                               wb, vals, 1)
+                _vertex_values(vc, n_mesh, back, channels, channels_back, extra_channels, extra_channels_back,
+                               wc, vals, 2)
+                for q in range(n_channels):
+                    d1 = vals[1, q] - vals[0, q]
+                    d2 = vals[2, q] - vals[0, q]
+                    q0[q] = vals[0, q]
+                    dqdx[q] = (d1 * ey2 - d2 * ey1) * inv_area
+                    dqdy[q] = (d2 * ex1 - d1 * ex2) * inv_area
 
             row_mid = ceil_div(y1 - HALF, SUBPIXEL)
             lq, lr, lqs, lrs, ld = _edge_start(x0, y0, x2, y2, row_top)
             top_end = min(row_mid, row_bottom)
             if row_top < top_end:
                 sq, sr, sqs, srs, sd = _edge_start(x0, y0, x1, y1, row_top)
-                lq, lr, sq, sr = _walk_rows(row_top, top_end, left_is_long,
-                                            lq, lr, lqs, lrs, ld, sq, sr, sqs, srs, sd,
-                                            t, width, fx0, fy0, n_q, use_w, n_channels, base,
-                                            q0, dqdx, dqdy, cur, depth, tri_id, gbuf, counters, band)
+                lq, lr, sq, sr, covered, written = _walk_rows(
+                    row_top, top_end, left_is_long, lq, lr, lqs, lrs, ld, sq, sr, sqs, srs, sd,
+                    t, width, fx0, fy0, zq, iwq, q0, dqdx, dqdy, use_w, depth, tri_id, gbuf, span_w)
+                band_covered += covered
+                band_written += written
             bottom_start = max(row_mid, row_top)
             if bottom_start < row_bottom:
                 sq, sr, sqs, srs, sd = _edge_start(x1, y1, x2, y2, bottom_start)
-                _walk_rows(bottom_start, row_bottom, left_is_long,
-                           lq, lr, lqs, lrs, ld, sq, sr, sqs, srs, sd,
-                           t, width, fx0, fy0, n_q, use_w, n_channels, base,
-                           q0, dqdx, dqdy, cur, depth, tri_id, gbuf, counters, band)
+                lq, lr, sq, sr, covered, written = _walk_rows(
+                    bottom_start, row_bottom, left_is_long, lq, lr, lqs, lrs, ld, sq, sr, sqs, srs, sd,
+                    t, width, fx0, fy0, zq, iwq, q0, dqdx, dqdy, use_w, depth, tri_id, gbuf, span_w)
+                band_covered += covered
+                band_written += written
+        counters[band, 0] = band_covered
+        counters[band, 1] = band_written
+
+
+@njit(cache=True, inline="always")
+def _fetch(v, n_mesh, screen, extra_screen, col):
+    return screen[v, col] if v < n_mesh else extra_screen[v - n_mesh, col]
+
+
+@njit(cache=True, inline="always")
+def _plane(qa, qb, qc, ex1, ey1, ex2, ey2, inv_area, out):
+    """out = (value at the top vertex, d/dx, d/dy) of the plane through the sorted corners' values."""
+    d1 = qb - qa
+    d2 = qc - qa
+    out[0] = qa
+    out[1] = (d1 * ey2 - d2 * ey1) * inv_area
+    out[2] = (d2 * ex1 - d1 * ex2) * inv_area
+
+
+@njit(cache=True, inline="always")
+def _vertex_values(v, n_mesh, back, channels, channels_back, extra_channels, extra_channels_back, inv_w,
+                   vals, corner):
+    """vals[corner, :] = vertex v's channels (the back-face set on a back face), times 1/w."""
+    if v < n_mesh:
+        source = channels_back if back else channels
+        row = v
+    else:
+        source = extra_channels_back if back else extra_channels
+        row = v - n_mesh
+    for ch in range(vals.shape[1]):
+        vals[corner, ch] = source[row, ch] * inv_w
