@@ -17,7 +17,7 @@ from .image import quantize, to_output
 from .kernels import clip as clip_kernels
 from .kernels.edgewalk import rasterize
 from .kernels.lines import draw_wireframe
-from .kernels.lighting import illuminate_points, material_color, pack_lighting
+from .kernels.lighting import EVERY_POINT, illuminate_points, material_color, pack_lighting
 from .kernels import shade as shade_kernels
 from .scene import resolve_camera
 
@@ -97,20 +97,32 @@ def _readonly(array):
     return array
 
 
-def _vertex_channels(layout, shading, surface_colors, two_sided, material, lights):
-    """(channels, channels_back): (k, layout.size) float64 per shading vertex, front and back faces."""
+def _vertex_channels(layout, shading, surface_colors, two_sided, material, lights, used_vertices):
+    """(channels, channels_back): (k, layout.size) float64 per shading vertex, front and back faces.
+
+    used_vertices: (k,) uint8, the vertices drawn faces use (Gouraud lights only those; the rows of
+    the others are left unset and never read), or EVERY_POINT.
+    """
     if layout.copy_from >= 0 and layout.copy_from != layout.color:  # gouraud: lit per frame
-        channels = np.empty((shading.positions.shape[0], layout.size))
-        lit = np.empty((shading.positions.shape[0], 3))
-        illuminate_points(shading.positions, shading.normals, surface_colors, False, material, lights, True, lit)
-        channels[:, 0:3] = lit
+        k = shading.positions.shape[0]
+        channels = np.empty((k, layout.size))
+        lit = channels if layout.size == 3 else np.empty((k, 3))
+        illuminate_points(shading.positions, shading.normals, surface_colors, False, material, lights, True,
+                          used_vertices, lit)
+        if lit is not channels:
+            channels[:, 0:3] = lit
         if layout.normal >= 0:
             channels[:, layout.normal:layout.normal + 3] = shading.normals
         if not two_sided:
             return _readonly(channels), channels
-        back = channels.copy()
-        illuminate_points(shading.positions, shading.normals, surface_colors, True, material, lights, True, lit)
-        back[:, 0:3] = lit
+        back = np.empty((k, layout.size))
+        lit = back if layout.size == 3 else lit
+        illuminate_points(shading.positions, shading.normals, surface_colors, True, material, lights, True,
+                          used_vertices, lit)
+        if lit is not back:
+            back[:, 0:3] = lit
+        if layout.normal >= 0:
+            back[:, layout.normal:layout.normal + 3] = shading.normals
         return _readonly(channels), _readonly(back)
     key = (id(shading), layout.key)
     channels = _static_channel_cache.get(key)
@@ -142,6 +154,9 @@ def _scratch_buffers(height, width, n_channels):
 
 
 AOVS = ("normal",)
+
+# The clipped-face list of a frame that clips nothing.
+_NO_FACES = np.empty(0, np.int64)
 
 
 def render_frame(mesh, scene, threads=None, aovs=(), output="float"):
@@ -203,9 +218,13 @@ def _render(mesh, scene, aovs, quantized):
     n_faces = triangles.shape[0]
     status = np.empty(n_faces, np.int8)
     facing = np.empty(n_faces, np.int8)
-    clip_kernels.classify_triangles(clip, fixed, outcode, triangles, cull_back, width, height, status, facing)
-    clipped = np.flatnonzero(status == clip_kernels.ST_CLIP).astype(np.int64)
-    n_clip = clipped.shape[0]
+    n_chunks = max(1, min(4 * numba.get_num_threads(), n_faces))
+    chunk_counts = np.empty((n_chunks, clip_kernels.COUNT_STRIDE), np.int64)
+    clip_kernels.classify_triangles(clip, fixed, outcode, triangles, cull_back, width, height, n_chunks,
+                                    status, facing, chunk_counts)
+    n_status = chunk_counts[:, :clip_kernels.N_STATUS].sum(axis=0)
+    n_clip = int(n_status[clip_kernels.ST_CLIP])
+    clipped = np.flatnonzero(status == clip_kernels.ST_CLIP).astype(np.int64) if n_clip else _NO_FACES
     extra_screen = np.empty((clip_kernels.MAX_POLY * n_clip, 4))
     extra_fixed = np.empty((clip_kernels.MAX_POLY * n_clip, 2), np.int64)
     extra_weights = np.empty((clip_kernels.MAX_POLY * n_clip, 3))
@@ -221,28 +240,24 @@ def _render(mesh, scene, aovs, quantized):
     extra_fixed = extra_fixed[:n_extra]
     extra_weights = extra_weights[:n_extra]
     extra_source = extra_source[:n_extra]
-    counts = (status == clip_kernels.ST_DRAW).astype(np.int64)
-    counts[clipped] = piece_count
-    offsets = np.zeros(n_faces, np.int64)
-    np.cumsum(counts[:-1], out=offsets[1:])
-    n_draw = int(counts.sum())
-    clip_slot = np.full(n_faces, -1, np.int64)
-    clip_slot[clipped] = np.arange(n_clip)
-    piece_offsets = np.zeros(n_clip + 1, np.int64)
-    np.cumsum(piece_count, out=piece_offsets[1:])
+    n_draw = int(n_status[clip_kernels.ST_DRAW]) + n_pieces
     draw_tris = np.empty((n_draw, 3), np.int32)
     draw_face = np.empty(n_draw, np.int32)
     draw_facing = np.empty(n_draw, np.int8)
-    clip_kernels.build_draw_list(triangles, status, facing, offsets, clip_slot, piece_offsets, pieces,
-                                 n_vertices, draw_tris, draw_face, draw_facing)
+    # Gouraud lights only the vertices that drawn faces use (half of a closed mesh's, once back faces
+    # are culled).
+    used_vertices = np.empty(n_vertices, np.uint8) if mode == "gouraud" else EVERY_POINT
+    n_back_drawn = clip_kernels.build_draw_list(triangles, status, facing, piece_count, pieces, n_vertices,
+                                                draw_tris, draw_face, draw_facing, used_vertices)
     timer.lap("clip_cull")
 
     # Per-vertex channels the mode interpolates (layout: see _ChannelLayout).
     material, lights = pack_lighting(scene, np.asarray(camera.eye, dtype=np.float64))
     layout = _ChannelLayout(mode, scene.vertex_colors, "normal" in aovs)
-    two_sided = bool((draw_facing < 0).any())
+    two_sided = n_back_drawn > 0
     surface_colors = shading.colors if scene.vertex_colors else _readonly(material_color(material))
-    channels, channels_back = _vertex_channels(layout, shading, surface_colors, two_sided, material, lights)
+    channels, channels_back = _vertex_channels(layout, shading, surface_colors, two_sided, material, lights,
+                                               used_vertices)
     n_channels = layout.size
     extra_channels = np.empty((n_extra, n_channels))
     extra_channels_back = extra_channels if channels_back is channels else np.empty((n_extra, n_channels))
@@ -294,7 +309,6 @@ def _render(mesh, scene, aovs, quantized):
                                       normal)
     timer.lap("shade")
 
-    n_status = np.bincount(status, minlength=clip_kernels.N_STATUS)
     covered = int(coverage.sum())
     stats = {
         "triangles_in": int(n_faces),
@@ -328,7 +342,8 @@ def _flat_colors(shading, surface_colors, draw_face, draw_facing, material, ligh
     if surface_colors.shape[0] > 1:
         surface_colors = _readonly(np.ascontiguousarray(surface_colors[tris].mean(axis=1)))
     colors = np.empty((draw_face.shape[0], 3))
-    illuminate_points(_readonly(centroids), _readonly(normals), surface_colors, False, material, lights, False, colors)
+    illuminate_points(_readonly(centroids), _readonly(normals), surface_colors, False, material, lights, False,
+                      EVERY_POINT, colors)
     return colors
 
 

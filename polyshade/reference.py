@@ -24,7 +24,7 @@ been packed with this camera's eye (checked).
 import numpy as np
 
 from polyshade.camera import pixel_rays
-from polyshade.kernels.lighting import M_AMBIENT, M_EYE, M_KD, illuminate_points, material_color
+from polyshade.kernels.lighting import EVERY_POINT, M_AMBIENT, M_EYE, M_KD, illuminate_points, material_color
 
 
 def specular_only_material(material):
@@ -113,7 +113,7 @@ def light_hits(points, normals, coverage, camera, material, lights):
     lit = np.zeros_like(points)
     material = np.ascontiguousarray(material, dtype=np.float64)
     illuminate_points(points, normals, material_color(material), False, material,
-                      np.ascontiguousarray(lights, dtype=np.float64), False, lit)
+                      np.ascontiguousarray(lights, dtype=np.float64), False, EVERY_POINT, lit)
     intensity = np.zeros(coverage.shape + (3,))
     intensity[coverage] = lit
     return intensity, coverage

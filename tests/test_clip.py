@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from polyshade.camera import pixel_rays, view_projection
-from polyshade.kernels.lighting import illuminate_points, material_color, pack_lighting
+from polyshade.kernels.lighting import EVERY_POINT, illuminate_points, material_color, pack_lighting
 from polyshade.mesh import Mesh
 from polyshade.pipeline import render_frame
 from polyshade.primitives import icosphere
@@ -141,7 +141,7 @@ def test_screen_space_interpolation_stays_linear_across_the_original_triangle():
     clip = np.c_[tri, np.ones(3)] @ vp.T
     facing = np.linalg.det(clip[:, [0, 1, 3]])
     illuminate_points(shading.positions, shading.normals, material_color(material), bool(facing < 0), material,
-                      lights, True, vertex_rgb)
+                      lights, True, EVERY_POINT, vertex_rgb)
     ndc = clip[:, :2] / clip[:, 3:4]              # the behind-eye vertex projects through the eye
     (x0, y0), (x1, y1), (x2, y2) = ndc
     jj, ii = np.mgrid[0:H, 0:W] + 0.5

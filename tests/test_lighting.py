@@ -5,7 +5,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from polyshade.kernels.lighting import illuminate, illuminate_points, material_color, pack_lighting
+from polyshade.kernels.lighting import EVERY_POINT, illuminate, illuminate_points, material_color, pack_lighting
 
 COLOR = (0.9, 0.5, 0.2)
 
@@ -126,11 +126,11 @@ def test_illuminate_points_flip_and_clamp(clamp):
     positions = np.zeros((2, 3))
     normals = np.array([[0.0, 0.0, 1.0], [0.0, 0.0, -1.0]])
     out = np.empty((2, 3))
-    illuminate_points(positions, normals, material_color(material), False, material, lights, clamp, out)
+    illuminate_points(positions, normals, material_color(material), False, material, lights, clamp, EVERY_POINT, out)
     lit = 0.5 * np.array(COLOR) + np.array(COLOR) + 1.0
     assert np.allclose(out[0], np.minimum(lit, 1.0) if clamp else lit)
     assert np.allclose(out[1], 0.5 * np.array(COLOR))
-    illuminate_points(positions, normals, material_color(material), True, material, lights, clamp, out)   # two-sided: the other side
+    illuminate_points(positions, normals, material_color(material), True, material, lights, clamp, EVERY_POINT, out)   # two-sided: the other side
     assert np.allclose(out[1], np.minimum(lit, 1.0) if clamp else lit)
 
 
@@ -141,7 +141,7 @@ def test_per_point_colours_replace_the_material_colour():
     normals = np.array([[0.0, 0.0, 1.0], [0.0, 0.0, 1.0]])
     colors = np.array([[1.0, 0.0, 0.0], [0.0, 0.5, 1.0]])
     out = np.empty((2, 3))
-    illuminate_points(positions, normals, colors, False, material, lights, False, out)
+    illuminate_points(positions, normals, colors, False, material, lights, False, EVERY_POINT, out)
     assert np.allclose(out, (0.2 + 0.7) * colors)
 
 

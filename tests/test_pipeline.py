@@ -235,3 +235,28 @@ def test_threads_apply_to_one_frame_only(sphere):
     frame = render_frame(sphere, _scene(), threads=1)
     assert frame.stats["threads"] == 1
     assert numba.get_num_threads() == before
+
+
+def test_every_triangle_is_accounted_for_once(sphere):
+    """--stats: the triangle categories partition the input, and what is drawn is what was not dropped."""
+    floor = Mesh.from_arrays(np.array([[-5.0, -0.5, -10.0], [5.0, -0.5, -10.0], [5.0, -0.5, 10.0], [-5.0, -0.5, 10.0]]),
+                             np.array([[0, 2, 1], [0, 3, 2]]))   # runs under and behind the eye: clipped
+    cases = ((sphere, _scene("gouraud")), (floor, _scene("flat", camera={"eye": [0, 0, 0], "target": [0, 0, -1]})))
+    for mesh, scene in cases:
+        st = render_frame(mesh, scene).stats
+        dropped = st["outside_view"] + st["back_face_culled"] + st["edge_on"] + st["no_pixel"]
+        drawn_faces = st["triangles_in"] - dropped - st["clipped"]
+        assert drawn_faces >= 0
+        assert st["triangles_drawn"] == drawn_faces + st["clip_pieces"]
+    assert st["clipped"] > 0 and st["clip_pieces"] > 0 and st["pixels_covered"] > 0
+
+
+def test_a_triangle_the_snapping_collapses_is_edge_on_and_draws_nothing():
+    # Three distinct points closer together than 1/512 px on screen: one sub-pixel grid point.
+    eps = 1e-6
+    vertices = np.array([[0.0, 0.0, 0.0], [eps, 0.0, 0.0], [0.0, eps, 0.0],
+                         [-1, -1, -0.5], [1, -1, -0.5], [0, 1, -0.5]])
+    triangles = np.array([[0, 1, 2], [3, 4, 5]])
+    frame = render_frame(Mesh.from_arrays(vertices, triangles), _scene("flat", camera={"eye": [0, 0, 3]}))
+    assert frame.stats["edge_on"] == 1 and frame.stats["triangles_drawn"] == 1
+    assert frame.coverage.sum() > 0

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from polyshade.camera import pixel_rays
-from polyshade.kernels.lighting import illuminate_points, material_color, pack_lighting
+from polyshade.kernels.lighting import EVERY_POINT, illuminate_points, material_color, pack_lighting
 from polyshade.reference import (raycast_ellipsoid, raycast_sphere, raycast_torus,
                                  specular_only_material)
 
@@ -179,7 +179,7 @@ def test_ellipsoid_silhouette_and_normal():
     normal = point / radii ** 2
     normal /= np.linalg.norm(normal)
     out = np.zeros((1, 3))
-    illuminate_points(point[None], normal[None], material_color(material), False, material, lights, False, out)
+    illuminate_points(point[None], normal[None], material_color(material), False, material, lights, False, EVERY_POINT, out)
     assert coverage[35, 62]
     np.testing.assert_allclose(intensity[35, 62], out[0], rtol=1e-10)
 
@@ -221,7 +221,7 @@ def test_torus_matches_sphere_tracing(axis):
     grad /= np.linalg.norm(grad, axis=1, keepdims=True)
     expected = np.zeros((both.sum(), 3))
     illuminate_points(np.ascontiguousarray(points[both]), np.ascontiguousarray(grad), material_color(material), False,
-                      material, lights, False, expected)
+                      material, lights, False, EVERY_POINT, expected)
     np.testing.assert_allclose(intensity.reshape(-1, 3)[both], expected, rtol=0.0, atol=1e-5)
 
 

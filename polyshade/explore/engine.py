@@ -29,7 +29,7 @@ import numpy as np
 from polyshade.errors import PolyshadeError
 from polyshade.heatmap import NEITHER, ONLY_ONE, RAMP_STOPS, ramp_table
 from polyshade.image import quantize
-from polyshade.kernels.lighting import illuminate_points, material_color, pack_lighting
+from polyshade.kernels.lighting import EVERY_POINT, illuminate_points, material_color, pack_lighting
 from polyshade.mesh import Mesh
 from polyshade.metrics import image_error
 from polyshade.pipeline import render_frame
@@ -204,7 +204,7 @@ class Explorer:
         points, normals, coverage = self._sphere(camera, scene.width, scene.height)
         material, lights = pack_lighting(scene, np.asarray(camera.eye, dtype=np.float64))
         lit = np.zeros_like(points)
-        illuminate_points(points, normals, material_color(material), False, material, lights, False, lit)
+        illuminate_points(points, normals, material_color(material), False, material, lights, False, EVERY_POINT, lit)
         intensity = np.zeros((scene.height * scene.width, 3))
         intensity[coverage.ravel()] = lit
         return intensity.reshape(scene.height, scene.width, 3), coverage

@@ -36,7 +36,7 @@ ST_OUTSIDE = 0        # entirely outside one plane of the view volume
 ST_DRAW = 1           # drawn as it is
 ST_CLIP = 2           # crosses the near plane or the guard band: clipped, its pieces drawn
 ST_BACK = 3           # back face, culled
-ST_EDGE_ON = 4        # seen exactly edge-on (zero area on screen)
+ST_EDGE_ON = 4        # zero area on screen: seen edge-on, or collapsed by snapping to the sub-pixel grid
 ST_NO_PIXEL = 5       # covers no pixel centre (its bounding box holds none)
 N_STATUS = 6
 
@@ -121,48 +121,81 @@ def facing_det(clip, a, b, c):
     return x0 * (y1 * w2 - w1 * y2) - y0 * (x1 * w2 - w1 * x2) + w0 * (x1 * y2 - y1 * x2)
 
 
+# Rows of classify_triangles' per-chunk status counts: 8 int64 (one cache line) per chunk, so that
+# chunks counted by different threads never share a line.
+COUNT_STRIDE = 8
+
+
 @njit(cache=True, parallel=True)
-def classify_triangles(clip, fixed, outcode, triangles, cull_back, width, height, status, facing):
+def classify_triangles(clip, fixed, outcode, triangles, cull_back, width, height, n_chunks, status, facing,
+                       chunk_counts):
     """Decide per triangle: outside, back-face culled, edge-on, no pixel, drawn, or clipped.
 
     triangles: (m, 3) int32. cull_back: drop back faces. status: (m,) int8 output (ST_* codes).
-    facing: (m,) int8 output, +1 front, -1 back (kept for two-sided lighting).
+    facing: (m,) int8 output, +1 front, -1 back (kept for two-sided lighting). The faces are split
+    into n_chunks contiguous chunks; chunk_counts: (n_chunks, COUNT_STRIDE) int64 output, row c
+    holding how many faces of chunk c got each status (columns ST_*).
+
+    Facing, as OpenGL decides it: for a triangle drawn as it is, from the signed area of its
+    snapped screen corners (exact integers; clockwise in the y-down image = counter-clockwise in
+    NDC = front), the same numbers the edge walker sets up with, so a triangle the snapping makes
+    degenerate is edge-on here too. For a triangle the clipper will cut (a corner in front of the
+    near plane or beyond the guard band, where there is no screen position), from the clip-space
+    determinant (facing_det), exact even across the eye's plane.
     """
-    for f in prange(triangles.shape[0]):
-        a = triangles[f, 0]
-        b = triangles[f, 1]
-        c = triangles[f, 2]
-        facing[f] = 1
-        if outcode[a] & outcode[b] & outcode[c] & OUT_VIEW:
-            status[f] = ST_OUTSIDE
-            continue
+    m = triangles.shape[0]
+    for chunk in prange(n_chunks):
+        counts = np.zeros(N_STATUS, np.int64)
+        for f in range(chunk * m // n_chunks, (chunk + 1) * m // n_chunks):
+            s = _classify(clip, fixed, outcode, triangles, f, cull_back, width, height, facing)
+            status[f] = s
+            counts[s] += 1
+        for s in range(N_STATUS):
+            chunk_counts[chunk, s] = counts[s]
+
+
+@njit(cache=True, inline="always")
+def _classify(clip, fixed, outcode, triangles, f, cull_back, width, height, facing):
+    """classify_triangles for face f: writes facing[f], returns its status."""
+    a = triangles[f, 0]
+    b = triangles[f, 1]
+    c = triangles[f, 2]
+    facing[f] = 1
+    code_a = outcode[a]
+    code_b = outcode[b]
+    code_c = outcode[c]
+    if code_a & code_b & code_c & OUT_VIEW:
+        return ST_OUTSIDE
+    if (code_a | code_b | code_c) & (OUT_NEAR | OUT_GUARD):
         det = facing_det(clip, a, b, c)
         if det == 0.0 or not (det == det):
-            status[f] = ST_EDGE_ON
-            continue
+            return ST_EDGE_ON
         if det < 0.0:
             facing[f] = -1
             if cull_back:
-                status[f] = ST_BACK
-                continue
-        if (outcode[a] | outcode[b] | outcode[c]) & (OUT_NEAR | OUT_GUARD):
-            status[f] = ST_CLIP
-            continue
-        # Reject a triangle whose bounding box holds no pixel centre inside the image.
-        xa = fixed[a, 0]
-        xb = fixed[b, 0]
-        xc = fixed[c, 0]
-        ya = fixed[a, 1]
-        yb = fixed[b, 1]
-        yc = fixed[c, 1]
-        col0 = max(ceil_div(min(xa, min(xb, xc)) - HALF, SUBPIXEL), 0)
-        col1 = min(ceil_div(max(xa, max(xb, xc)) - HALF, SUBPIXEL), width)
-        row0 = max(ceil_div(min(ya, min(yb, yc)) - HALF, SUBPIXEL), 0)
-        row1 = min(ceil_div(max(ya, max(yb, yc)) - HALF, SUBPIXEL), height)
-        if col0 >= col1 or row0 >= row1:
-            status[f] = ST_NO_PIXEL
-        else:
-            status[f] = ST_DRAW
+                return ST_BACK
+        return ST_CLIP
+    xa = fixed[a, 0]
+    xb = fixed[b, 0]
+    xc = fixed[c, 0]
+    ya = fixed[a, 1]
+    yb = fixed[b, 1]
+    yc = fixed[c, 1]
+    area2 = (xb - xa) * (yc - ya) - (xc - xa) * (yb - ya)
+    if area2 == 0:
+        return ST_EDGE_ON
+    if area2 > 0:
+        facing[f] = -1
+        if cull_back:
+            return ST_BACK
+    # Reject a triangle whose bounding box holds no pixel centre inside the image.
+    col0 = max(ceil_div(min(xa, min(xb, xc)) - HALF, SUBPIXEL), 0)
+    col1 = min(ceil_div(max(xa, max(xb, xc)) - HALF, SUBPIXEL), width)
+    row0 = max(ceil_div(min(ya, min(yb, yc)) - HALF, SUBPIXEL), 0)
+    row1 = min(ceil_div(max(ya, max(yb, yc)) - HALF, SUBPIXEL), height)
+    if col0 >= col1 or row0 >= row1:
+        return ST_NO_PIXEL
+    return ST_DRAW
 
 
 @njit(cache=True)
@@ -342,32 +375,54 @@ def clip_triangles(clip, triangles, faces, perspective, width, height, gx, gy,
 # Serial: a few stores per triangle (a few ms for a million), while a parallel kernel costs about 1.5 s
 # more to compile on the first run (issue 8's cold-start budget).
 @njit(cache=True)
-def build_draw_list(triangles, status, facing, offsets, clip_slot, piece_offsets, pieces, n_mesh_vertices,
-                    draw_tris, draw_face, draw_facing):
+def build_draw_list(triangles, status, facing, piece_count, pieces, n_mesh_vertices, draw_tris, draw_face,
+                    draw_facing, used_vertices):
     """Write the draw list in file order: each drawn face once, each clipped face as its pieces.
 
-    offsets: (m,) int64 first draw slot of each face. clip_slot: (m,) index of the face among the
-    clipped ones (-1 otherwise); piece_offsets: first piece of each clipped face. Piece vertex
-    indices are shifted by n_mesh_vertices so that draw_tris indexes [mesh vertices | extra vertices].
+    piece_count / pieces: clip_triangles' output for the clipped faces in file order (their pieces
+    are consecutive rows of `pieces`). Piece vertex indices are shifted by n_mesh_vertices so that
+    draw_tris indexes [mesh vertices | extra vertices]. draw_tris (T, 3), draw_face (T,),
+    draw_facing (T,): outputs, T = drawn faces + pieces. used_vertices: (k,) uint8, set to 1 for every
+    mesh vertex a drawn or clipped face uses (what per-vertex lighting must cover), or a
+    0-length array to skip that. Returns how many draw triangles are back faces.
     """
+    mark = used_vertices.shape[0] > 0
+    if mark:
+        used_vertices[:] = 0
+    slot = 0
+    clipped = 0
+    piece = 0
+    n_back = 0
     for f in range(triangles.shape[0]):
         s = status[f]
-        slot = offsets[f]
         if s == ST_DRAW:
             draw_tris[slot, 0] = triangles[f, 0]
             draw_tris[slot, 1] = triangles[f, 1]
             draw_tris[slot, 2] = triangles[f, 2]
             draw_face[slot] = f
             draw_facing[slot] = facing[f]
+            slot += 1
+            if facing[f] < 0:
+                n_back += 1
         elif s == ST_CLIP:
-            ci = clip_slot[f]
-            for p in range(piece_offsets[ci], piece_offsets[ci + 1]):
+            for p in range(piece, piece + piece_count[clipped]):
                 draw_tris[slot, 0] = pieces[p, 0] + n_mesh_vertices
                 draw_tris[slot, 1] = pieces[p, 1] + n_mesh_vertices
                 draw_tris[slot, 2] = pieces[p, 2] + n_mesh_vertices
                 draw_face[slot] = f
                 draw_facing[slot] = facing[f]
                 slot += 1
+                if facing[f] < 0:
+                    n_back += 1
+            piece += piece_count[clipped]
+            clipped += 1
+        else:
+            continue
+        if mark:
+            used_vertices[triangles[f, 0]] = 1
+            used_vertices[triangles[f, 1]] = 1
+            used_vertices[triangles[f, 2]] = 1
+    return n_back
 
 
 @njit(cache=True, parallel=True)

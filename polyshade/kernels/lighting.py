@@ -163,20 +163,28 @@ def illuminate(px, py, pz, nx, ny, nz, cr, cg, cb, material, lights):
     return r, g, b
 
 
+# illuminate_points' `only` argument meaning "every point".
+EVERY_POINT = np.zeros(0, np.uint8)
+
+
 @njit(cache=True, parallel=True)
-def illuminate_points(positions, normals, colors, flip, material, lights, clamp, out):
+def illuminate_points(positions, normals, colors, flip, material, lights, clamp, only, out):
     """Light many points: out[i] = illuminate(positions[i], normals[i] * (-1 if flip else 1), colors[i]).
 
     positions, normals: (k, 3) float64 world space, normals unit length. colors: (k, 3) surface
     colour per point, or (1, 3): the same colour for every point. flip: light the other side
     (two-sided lighting of back faces). clamp: clamp each channel to [0, 1] (Gouraud's vertex
-    intensities, SPEC). out: (k, 3) float64, written.
+    intensities, SPEC). only: (k,) uint8, light just the points where it is nonzero (out is left
+    as it was elsewhere), or EVERY_POINT. out: (k, 3) float64, written.
     """
     sign = -1.0 if flip else 1.0
     # 0 for one shared colour row; int64 throughout (prange's index is unsigned, and unifying it
     # with a literal 0 would make the index a float).
     color_step = np.int64(1) if colors.shape[0] > 1 else np.int64(0)
+    every = only.shape[0] == 0
     for i in prange(positions.shape[0]):
+        if not every and only[i] == 0:
+            continue
         c = np.int64(i) * color_step
         r, g, b = illuminate(positions[i, 0], positions[i, 1], positions[i, 2],
                              sign * normals[i, 0], sign * normals[i, 1], sign * normals[i, 2],
