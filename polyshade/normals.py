@@ -253,16 +253,37 @@ def build_shading_mesh(mesh, normals: str = "mean", crease_angle: float | None =
 
 def _shading_mesh(mesh, vertices, corner_vertex, vertex_normals, corner_file_vertex, first_file_vertex,
                   face_unit) -> ShadingMesh:
+    order, new_id = _first_use_order(corner_vertex, len(first_file_vertex))
+    first_file_vertex = first_file_vertex[order]
     colors = None
     if mesh.vertex_colors is not None:
         colors = _readonly(mesh.vertex_colors[first_file_vertex])
     return ShadingMesh(
         positions=_readonly(vertices[first_file_vertex]),
-        normals=_readonly(vertex_normals),
-        triangles=_readonly(corner_vertex.reshape(-1, 3).astype(np.int32, copy=False)),
+        normals=_readonly(np.ascontiguousarray(vertex_normals[order])),
+        triangles=_readonly(new_id[corner_vertex].reshape(-1, 3)),
         face_normals=_readonly(face_unit),
         colors=colors,
     )
+
+
+def _first_use_order(corner_vertex, n_vertices):
+    """(order, new_id): shading vertices renumbered in the order the faces first use them.
+
+    The renderer reads its per-vertex arrays (screen positions, channels) face by face; numbered
+    this way, consecutive faces read neighbouring rows instead of rows scattered over the whole
+    array (an icosphere's midpoint vertices lie far from their faces' corners), which took a third
+    of the edge walker's time on 1.3M faces. order: (k,) old index of each new vertex; new_id: (k,)
+    int32 new index of each old vertex. Every shading vertex is used by some corner.
+    """
+    corner_vertex = np.asarray(corner_vertex, dtype=np.int64)
+    corners = np.arange(len(corner_vertex))
+    first_corner = np.empty(n_vertices, np.int64)
+    first_corner[corner_vertex[::-1]] = corners[::-1]   # the last write wins: the first corner
+    order = np.argsort(first_corner, kind="stable")
+    new_id = np.empty(n_vertices, np.int32)
+    new_id[order] = np.arange(n_vertices, dtype=np.int32)
+    return order, new_id
 
 
 def _shared_vertex_normals(mode, vertices, triangles, corner_welded, n_welded, face_unit, cross):

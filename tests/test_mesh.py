@@ -128,7 +128,10 @@ def test_horse_ply_file_normals(loaded):
     np.testing.assert_allclose(np.linalg.norm(shading.normals, axis=1), 1.0)
     # the file's normals follow its (inside-out) winding; oriented outward, both are flipped
     mean = mesh.shading("mean")
-    assert np.median(np.einsum("ij,ij->i", file_unit, mean.normals)) > 0.9
+    # compared corner by corner: shading vertices are numbered in the order the faces use them
+    corner_file = file_unit[mesh.triangles].reshape(-1, 3)
+    corner_mean = mean.normals[mean.triangles].reshape(-1, 3)
+    assert np.median(np.einsum("ij,ij->i", corner_file, corner_mean)) > 0.9
     outward = mesh.shading("file", orient_outward=True)
     assert np.median(np.einsum("ij,ij->i", outward.normals, mesh.shading("mean", orient_outward=True).normals)) > 0.9
 
