@@ -260,3 +260,14 @@ def test_a_triangle_the_snapping_collapses_is_edge_on_and_draws_nothing():
     frame = render_frame(Mesh.from_arrays(vertices, triangles), _scene("flat", camera={"eye": [0, 0, 3]}))
     assert frame.stats["edge_on"] == 1 and frame.stats["triangles_drawn"] == 1
     assert frame.coverage.sum() > 0
+
+
+def test_a_later_frame_leaves_an_earlier_frames_arrays_alone(sphere):
+    """Intermediate buffers are reused between frames; what a Frame holds is its own."""
+    first = render_frame(sphere, _scene("phong"), aovs=("normal",))
+    kept = {name: getattr(first, name).copy() for name in ("intensity", "coverage", "depth", "normal")}
+    render_frame(sphere, _scene("phong", camera={"eye": [1.0, 2.0, 2.5]}), aovs=("normal",))
+    render_frame(sphere, _scene("gouraud", camera={"eye": [-2.0, 0.5, 2.5]}), output="uint8")
+    for name, value in kept.items():
+        assert np.array_equal(getattr(first, name), value), name
+
