@@ -155,6 +155,26 @@ def _scratch_buffers(height, width, n_channels):
 
 AOVS = ("normal",)
 
+# Above this estimated depth complexity (the drawn faces' summed screen area over their bounding
+# box's) the edge walker first resolves visibility and then interpolates the channels of visible
+# fragments only, instead of writing them for every fragment that passes the depth test.
+# benchmarks/results/visibility.md measures where that starts to pay.
+VISIBILITY_PASS_DEPTH_COMPLEXITY = 2.5
+
+
+def _depth_complexity(chunk_extent):
+    """Estimated overdraw of the faces to draw, from classify_triangles' per-chunk extents: their
+    summed screen area over the area of their joint bounding box (0.0 when nothing is drawn)."""
+    area = float(chunk_extent[:, clip_kernels.EXTENT_AREA].sum())
+    filled = chunk_extent[:, clip_kernels.EXTENT_COL0] < chunk_extent[:, clip_kernels.EXTENT_COL1]
+    if not filled.any():
+        return 0.0
+    box = chunk_extent[filled]
+    cols = box[:, clip_kernels.EXTENT_COL1].max() - box[:, clip_kernels.EXTENT_COL0].min()
+    rows = box[:, clip_kernels.EXTENT_ROW1].max() - box[:, clip_kernels.EXTENT_ROW0].min()
+    return area / (cols * rows)
+
+
 # The clipped-face list of a frame that clips nothing.
 _NO_FACES = np.empty(0, np.int64)
 
@@ -220,8 +240,9 @@ def _render(mesh, scene, aovs, quantized):
     facing = np.empty(n_faces, np.int8)
     n_chunks = max(1, min(4 * numba.get_num_threads(), n_faces))
     chunk_counts = np.empty((n_chunks, clip_kernels.COUNT_STRIDE), np.int64)
+    chunk_extent = np.empty((n_chunks, clip_kernels.COUNT_STRIDE))
     clip_kernels.classify_triangles(clip, fixed, outcode, triangles, cull_back, width, height, n_chunks,
-                                    status, facing, chunk_counts)
+                                    status, facing, chunk_counts, chunk_extent)
     n_status = chunk_counts[:, :clip_kernels.N_STATUS].sum(axis=0)
     n_clip = int(n_status[clip_kernels.ST_CLIP])
     clipped = np.flatnonzero(status == clip_kernels.ST_CLIP).astype(np.int64) if n_clip else _NO_FACES
@@ -269,12 +290,14 @@ def _render(mesh, scene, aovs, quantized):
     timer.lap("vertex_shade")
 
     # 4. raster stage.
+    depth_complexity = _depth_complexity(chunk_extent)
+    visibility_pass = n_channels > 0 and depth_complexity > VISIBILITY_PASS_DEPTH_COMPLEXITY
     n_bands = max(1, min(numba.get_num_threads(), height))
     depth = np.empty((height, width))
     tri_id, gbuf = _scratch_buffers(height, width, n_channels)
     counters = np.zeros((n_bands, 2), np.int64)
     rasterize(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels,
-              extra_channels_back, draw_tris, draw_facing, scene.perspective_correct, n_bands,
+              extra_channels_back, draw_tris, draw_facing, scene.perspective_correct, visibility_pass, n_bands,
               depth, tri_id, gbuf, counters)
     timer.lap("raster")
 
@@ -324,6 +347,8 @@ def _render(mesh, scene, aovs, quantized):
         "pixels_covered": covered,
         "pixels_shaded": covered if mode == "phong" else 0,
         "overdraw": float(counters[:, 0].sum() / covered) if covered else 0.0,
+        "depth_complexity_estimate": round(depth_complexity, 3),
+        "visibility_pass": bool(visibility_pass),
         "threads": int(numba.get_num_threads()),
         "seconds": timer.seconds,
     }

@@ -11,7 +11,7 @@ def snap_np(coords):
 
 
 def raster(xy, tris, width, height, z=None, inv_w=None, channels=None, perspective=True, n_bands=1,
-           facing=None, channels_back=None):
+           facing=None, channels_back=None, visibility_pass=False):
     """Rasterize screen-space triangles. xy: (k, 2) pixels; tris: (T, 3). Returns (depth, tri_id, gbuf, counters)."""
     xy = np.asarray(xy, dtype=np.float64)
     k = xy.shape[0]
@@ -30,7 +30,7 @@ def raster(xy, tris, width, height, z=None, inv_w=None, channels=None, perspecti
     counters = np.zeros((n_bands, 2), np.int64)
     fixed = snap_np(xy)
     rasterize(screen, fixed, np.zeros((0, 4)), np.zeros((0, 2), np.int64), channels, channels_back,
-              np.zeros((0, n_channels)), np.zeros((0, n_channels)), tris, facing, perspective, n_bands,
+              np.zeros((0, n_channels)), np.zeros((0, n_channels)), tris, facing, perspective, visibility_pass, n_bands,
               depth, tri_id, gbuf, counters)
     return depth, tri_id, gbuf, counters
 

@@ -211,6 +211,27 @@ def test_band_count_does_not_change_the_result():
 
 
 @pytest.mark.parametrize("perspective", [True, False])
+@pytest.mark.parametrize("n_channels", [3, 7])
+def test_visibility_pass_gives_the_same_bits_and_counts(perspective, n_channels):
+    """Two walks (visibility, then channels of the visible fragments) = one walk, to the bit."""
+    rng = np.random.default_rng(11)
+    xy = rng.uniform(-5, 45, size=(90, 2))
+    tris = rng.integers(0, 90, size=(40, 3))     # heavy overlap, with ties in depth
+    z = np.round(rng.uniform(-1, 1.2, size=90), 1)
+    inv_w = rng.uniform(0.2, 2.0, size=90)
+    values = rng.uniform(-1, 1, size=(90, n_channels))
+    back = rng.uniform(-1, 1, size=(90, n_channels))
+    facing = np.where(rng.uniform(size=40) < 0.5, 1, -1)
+    one, two = (raster(xy, tris, 40, 37, z=z, inv_w=inv_w, channels=values, channels_back=back, facing=facing,
+                       perspective=perspective, n_bands=3, visibility_pass=v) for v in (False, True))
+    covered = one[1] >= 0
+    assert covered.sum() > 500
+    assert np.array_equal(one[0], two[0]) and np.array_equal(one[1], two[1])
+    assert np.array_equal(one[2][covered], two[2][covered])
+    assert np.array_equal(one[3], two[3])
+
+
+@pytest.mark.parametrize("perspective", [True, False])
 @pytest.mark.parametrize("xy", [
     [(0.0, 0.3), (2000.0, 1.1), (1.0, 0.9)],          # aspect ratio ~ 4000:1, horizontal
     [(0.2, 0.0), (1.4, 1999.0), (0.9, 3.0)],          # vertical sliver, one pixel wide

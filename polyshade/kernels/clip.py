@@ -121,20 +121,28 @@ def facing_det(clip, a, b, c):
     return x0 * (y1 * w2 - w1 * y2) - y0 * (x1 * w2 - w1 * x2) + w0 * (x1 * y2 - y1 * x2)
 
 
-# Rows of classify_triangles' per-chunk status counts: 8 int64 (one cache line) per chunk, so that
-# chunks counted by different threads never share a line.
+# Rows of classify_triangles' per-chunk outputs: 8 values (one cache line) per chunk, so that chunks
+# done by different threads never share a line.
 COUNT_STRIDE = 8
+# Columns of its per-chunk extent of the faces to draw (in pixels).
+EXTENT_AREA = 0       # summed screen area
+EXTENT_COL0 = 1       # bounding box of the pixel centres they may cover: columns [col0, col1)
+EXTENT_COL1 = 2
+EXTENT_ROW0 = 3       # rows [row0, row1)
+EXTENT_ROW1 = 4
 
 
 @njit(cache=True, parallel=True)
 def classify_triangles(clip, fixed, outcode, triangles, cull_back, width, height, n_chunks, status, facing,
-                       chunk_counts):
+                       chunk_counts, chunk_extent):
     """Decide per triangle: outside, back-face culled, edge-on, no pixel, drawn, or clipped.
 
     triangles: (m, 3) int32. cull_back: drop back faces. status: (m,) int8 output (ST_* codes).
     facing: (m,) int8 output, +1 front, -1 back (kept for two-sided lighting). The faces are split
     into n_chunks contiguous chunks; chunk_counts: (n_chunks, COUNT_STRIDE) int64 output, row c
-    holding how many faces of chunk c got each status (columns ST_*).
+    holding how many faces of chunk c got each status (columns ST_*); chunk_extent: (n_chunks,
+    COUNT_STRIDE) float64 output, the screen area and bounding box (EXTENT_*) of its ST_DRAW faces,
+    from which the pipeline estimates the overdraw before drawing (an empty box has col0 >= col1).
 
     Facing, as OpenGL decides it: for a triangle drawn as it is, from the signed area of its
     snapped screen corners (exact integers; clockwise in the y-down image = counter-clockwise in
@@ -146,17 +154,35 @@ def classify_triangles(clip, fixed, outcode, triangles, cull_back, width, height
     m = triangles.shape[0]
     for chunk in prange(n_chunks):
         counts = np.zeros(N_STATUS, np.int64)
+        area = 0.0
+        col0 = width
+        col1 = 0
+        row0 = height
+        row1 = 0
         for f in range(chunk * m // n_chunks, (chunk + 1) * m // n_chunks):
-            s = _classify(clip, fixed, outcode, triangles, f, cull_back, width, height, facing)
+            s, area2, c0, c1, r0, r1 = _classify(clip, fixed, outcode, triangles, f, cull_back, width, height, facing)
             status[f] = s
             counts[s] += 1
+            if s == ST_DRAW:
+                area += abs(area2)
+                col0 = min(col0, c0)
+                col1 = max(col1, c1)
+                row0 = min(row0, r0)
+                row1 = max(row1, r1)
         for s in range(N_STATUS):
             chunk_counts[chunk, s] = counts[s]
+        chunk_extent[chunk, EXTENT_AREA] = area / (2.0 * SUBPIXEL * SUBPIXEL)
+        chunk_extent[chunk, EXTENT_COL0] = col0
+        chunk_extent[chunk, EXTENT_COL1] = col1
+        chunk_extent[chunk, EXTENT_ROW0] = row0
+        chunk_extent[chunk, EXTENT_ROW1] = row1
 
 
 @njit(cache=True, inline="always")
 def _classify(clip, fixed, outcode, triangles, f, cull_back, width, height, facing):
-    """classify_triangles for face f: writes facing[f], returns its status."""
+    """classify_triangles for face f: writes facing[f]; returns (status, twice its signed area in
+    fixed-point units squared, col0, col1, row0, row1: the pixel centres its box may cover); the
+    area and box only for ST_DRAW."""
     a = triangles[f, 0]
     b = triangles[f, 1]
     c = triangles[f, 2]
@@ -165,16 +191,16 @@ def _classify(clip, fixed, outcode, triangles, f, cull_back, width, height, faci
     code_b = outcode[b]
     code_c = outcode[c]
     if code_a & code_b & code_c & OUT_VIEW:
-        return ST_OUTSIDE
+        return ST_OUTSIDE, 0, 0, 0, 0, 0
     if (code_a | code_b | code_c) & (OUT_NEAR | OUT_GUARD):
         det = facing_det(clip, a, b, c)
         if det == 0.0 or not (det == det):
-            return ST_EDGE_ON
+            return ST_EDGE_ON, 0, 0, 0, 0, 0
         if det < 0.0:
             facing[f] = -1
             if cull_back:
-                return ST_BACK
-        return ST_CLIP
+                return ST_BACK, 0, 0, 0, 0, 0
+        return ST_CLIP, 0, 0, 0, 0, 0
     xa = fixed[a, 0]
     xb = fixed[b, 0]
     xc = fixed[c, 0]
@@ -183,19 +209,19 @@ def _classify(clip, fixed, outcode, triangles, f, cull_back, width, height, faci
     yc = fixed[c, 1]
     area2 = (xb - xa) * (yc - ya) - (xc - xa) * (yb - ya)
     if area2 == 0:
-        return ST_EDGE_ON
+        return ST_EDGE_ON, 0, 0, 0, 0, 0
     if area2 > 0:
         facing[f] = -1
         if cull_back:
-            return ST_BACK
+            return ST_BACK, 0, 0, 0, 0, 0
     # Reject a triangle whose bounding box holds no pixel centre inside the image.
     col0 = max(ceil_div(min(xa, min(xb, xc)) - HALF, SUBPIXEL), 0)
     col1 = min(ceil_div(max(xa, max(xb, xc)) - HALF, SUBPIXEL), width)
     row0 = max(ceil_div(min(ya, min(yb, yc)) - HALF, SUBPIXEL), 0)
     row1 = min(ceil_div(max(ya, max(yb, yc)) - HALF, SUBPIXEL), height)
     if col0 >= col1 or row0 >= row1:
-        return ST_NO_PIXEL
-    return ST_DRAW
+        return ST_NO_PIXEL, 0, 0, 0, 0, 0
+    return ST_DRAW, area2, col0, col1, row0, row1
 
 
 @njit(cache=True)

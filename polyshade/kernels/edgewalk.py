@@ -33,6 +33,11 @@ from numba import njit, prange
 SUBPIXEL = 256           # fixed-point units per pixel
 HALF = SUBPIXEL // 2     # a pixel centre's offset within its pixel, in fixed-point units
 
+# What one walk over the draw list does (see rasterize's `visibility_pass`).
+SWEEP_ALL = 0            # depth test, and the channels of every fragment that passes it
+SWEEP_DEPTH = 1          # depth test only: depth and triangle id
+SWEEP_CHANNELS = 2       # channels only, where the triangle id says the triangle is visible
+
 
 @njit(cache=True)
 def ceil_div(n, d):
@@ -90,6 +95,19 @@ def _span_depth(row, i0, i1, t, z, dz, iw, diw, use_w, depth, tri_id, span_w):
 
 
 @njit(cache=True, inline="always")
+def _span_visible_w(row, i0, i1, t, iw, diw, tri_id, span_w):
+    """The second sweep's replacement for _span_depth: span_w[i - i0] = w at the pixels of the span
+    that triangle t won (stepping 1/w exactly as the depth sweep did). Returns how many it won."""
+    won = 0
+    for i in range(i0, i1):
+        if tri_id[row, i] == t:
+            span_w[i - i0] = 1.0 / iw
+            won += 1
+        iw += diw
+    return won
+
+
+@njit(cache=True, inline="always")
 def _span_channels(row, i0, i1, t, first, count, q0, dqdx, dqdy, px, py, use_w, tri_id, gbuf, span_w):
     """Write channels [first, first + count) (count <= 3) of the pixels of the span that triangle t won.
 
@@ -123,8 +141,11 @@ def _span_channels(row, i0, i1, t, first, count, q0, dqdx, dqdy, px, py, use_w, 
 
 @njit(cache=True, inline="always")
 def _walk_rows(row_from, row_to, left_is_long, lq, lr, lqs, lrs, ld, sq, sr, sqs, srs, sd,
-               t, width, fx0, fy0, zq, iwq, q0, dqdx, dqdy, use_w, depth, tri_id, gbuf, span_w):
+               t, width, fx0, fy0, zq, iwq, q0, dqdx, dqdy, use_w, sweep, depth, tri_id, gbuf, span_w):
     """Draw rows [row_from, row_to) between the long edge (l*) and a short edge (s*).
+
+    sweep: SWEEP_ALL (depth test, then the channels of the pixels won), SWEEP_DEPTH (depth and
+    triangle id only) or SWEEP_CHANNELS (no depth test: the channels where tri_id is t).
 
     zq, iwq: (value at the top vertex, d/dx, d/dy) of depth and of 1/w; q0, dqdx, dqdy: the
     channels' planes (channel / w when use_w). Returns the edge states after the last row (so the
@@ -146,10 +167,14 @@ def _walk_rows(row_from, row_to, left_is_long, lq, lr, lqs, lrs, ld, sq, sr, sqs
             py = row + 0.5 - fy0
             z = zq[0] + zq[1] * px + zq[2] * py
             iw = iwq[0] + iwq[1] * px + iwq[2] * py
-            covered += i1 - i0
-            passed = _span_depth(row, i0, i1, t, z, zq[1], iw, iwq[1], use_w, depth, tri_id, span_w)
-            written += passed
-            if passed:
+            if sweep == SWEEP_CHANNELS:
+                passed = _span_visible_w(row, i0, i1, t, iw, iwq[1], tri_id, span_w) if use_w else 1
+            else:
+                covered += i1 - i0
+                passed = _span_depth(row, i0, i1, t, z, zq[1], iw, iwq[1], use_w and sweep == SWEEP_ALL, depth,
+                                     tri_id, span_w)
+                written += passed
+            if passed and sweep != SWEEP_DEPTH:
                 for first in range(0, n_channels, 3):
                     _span_channels(row, i0, i1, t, first, min(3, n_channels - first), q0, dqdx, dqdy,
                                    px, py, use_w, tri_id, gbuf, span_w)
@@ -169,7 +194,8 @@ def _walk_rows(row_from, row_to, left_is_long, lq, lr, lqs, lrs, ld, sq, sr, sqs
 
 @njit(cache=True, parallel=True)
 def rasterize(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels,
-              extra_channels_back, draw_tris, draw_facing, perspective, n_bands, depth, tri_id, gbuf, counters):
+              extra_channels_back, draw_tris, draw_facing, perspective, visibility_pass, n_bands, depth, tri_id,
+              gbuf, counters):
     """Rasterize the draw list into the depth buffer, triangle-id buffer and channel buffer.
 
     screen: (k, 4) float64 [x_screen, y_screen, z_ndc, 1/w] of the mesh vertices, fixed: (k, 2) int64
@@ -179,6 +205,11 @@ def rasterize(screen, fixed, extra_screen, extra_fixed, channels, channels_back,
     (the same array when the side does not matter); extra_channels(_back): (e, C).
     draw_tris: (T, 3) int32; draw_facing: (T,) int8 (+1 front, -1 back).
     perspective: interpolate perspective-correctly (else linearly in screen space).
+    visibility_pass: walk the draw list twice, first for depth and triangle id only, then for the
+    channels of the visible fragments only, so that each pixel's channels are written once however
+    many triangles cover it (what pays under heavy overdraw: the pipeline decides); else once,
+    writing the channels of every fragment that passes the depth test. The buffers come out the
+    same bits either way.
     depth: (H, W) float64, set to +inf and then the depth of the visible surface; tri_id: (H, W)
     int32, set to -1 and then the draw-list index of the visible triangle (each band initialises
     its own rows: no separate pass over the frame); gbuf: (H, W, C) float64, gets the interpolated
@@ -213,92 +244,108 @@ def rasterize(screen, fixed, extra_screen, extra_fixed, channels, channels_back,
         span_w = np.empty(width)
         band_covered = 0
         band_written = 0
-        for t in range(draw_tris.shape[0]):
-            for c in range(3):
-                v = draw_tris[t, c]
-                if v < n_mesh:
-                    xs[c] = fixed[v, 0]
-                    ys[c] = fixed[v, 1]
-                else:
-                    xs[c] = extra_fixed[v - n_mesh, 0]
-                    ys[c] = extra_fixed[v - n_mesh, 1]
-            # Sort the three corners by y (a tiny fixed network; ties keep their order).
-            order[0], order[1], order[2] = 0, 1, 2
-            if ys[order[1]] < ys[order[0]]:
-                order[0], order[1] = order[1], order[0]
-            if ys[order[2]] < ys[order[1]]:
-                order[1], order[2] = order[2], order[1]
-                if ys[order[1]] < ys[order[0]]:
-                    order[0], order[1] = order[1], order[0]
-            a, b, c = order[0], order[1], order[2]
-            x0, y0, x1, y1, x2, y2 = xs[a], ys[a], xs[b], ys[b], xs[c], ys[c]
-            row_top = max(ceil_div(y0 - HALF, SUBPIXEL), row_lo)
-            row_bottom = min(ceil_div(y2 - HALF, SUBPIXEL), row_hi)
-            if row_top >= row_bottom:
-                continue
-            area2 = (x1 - x0) * (y2 - y0) - (x2 - x0) * (y1 - y0)
-            if area2 == 0:
-                continue
-            # Middle vertex right of the long edge (area2 > 0 in y-down screen space): the long
-            # edge is the left one.
-            left_is_long = area2 > 0
-
-            # Plane set-up over the snapped triangle, relative to the top vertex, in pixels.
-            fx0 = x0 / SUBPIXEL
-            fy0 = y0 / SUBPIXEL
-            ex1 = (x1 - x0) / SUBPIXEL
-            ey1 = (y1 - y0) / SUBPIXEL
-            ex2 = (x2 - x0) / SUBPIXEL
-            ey2 = (y2 - y0) / SUBPIXEL
-            inv_area = SUBPIXEL * SUBPIXEL / area2
-            va = draw_tris[t, a]
-            vb = draw_tris[t, b]
-            vc = draw_tris[t, c]
-            za = _fetch(va, n_mesh, screen, extra_screen, 2)
-            zb = _fetch(vb, n_mesh, screen, extra_screen, 2)
-            zc = _fetch(vc, n_mesh, screen, extra_screen, 2)
-            _plane(za, zb, zc, ex1, ey1, ex2, ey2, inv_area, zq)
-            wa = wb = wc = 1.0
-            if use_w:
-                wa = _fetch(va, n_mesh, screen, extra_screen, 3)
-                wb = _fetch(vb, n_mesh, screen, extra_screen, 3)
-                wc = _fetch(vc, n_mesh, screen, extra_screen, 3)
-            _plane(wa, wb, wc, ex1, ey1, ex2, ey2, inv_area, iwq)
-            if n_channels:
-                back = draw_facing[t] < 0
-                _vertex_values(va, n_mesh, back, channels, channels_back, extra_channels, extra_channels_back,
-                               wa, vals, 0)
-                _vertex_values(vb, n_mesh, back, channels, channels_back, extra_channels, extra_channels_back,
-                               wb, vals, 1)
-                _vertex_values(vc, n_mesh, back, channels, channels_back, extra_channels, extra_channels_back,
-                               wc, vals, 2)
-                for q in range(n_channels):
-                    d1 = vals[1, q] - vals[0, q]
-                    d2 = vals[2, q] - vals[0, q]
-                    q0[q] = vals[0, q]
-                    dqdx[q] = (d1 * ey2 - d2 * ey1) * inv_area
-                    dqdy[q] = (d2 * ex1 - d1 * ex2) * inv_area
-
-            row_mid = ceil_div(y1 - HALF, SUBPIXEL)
-            lq, lr, lqs, lrs, ld = _edge_start(x0, y0, x2, y2, row_top)
-            top_end = min(row_mid, row_bottom)
-            if row_top < top_end:
-                sq, sr, sqs, srs, sd = _edge_start(x0, y0, x1, y1, row_top)
-                lq, lr, sq, sr, covered, written = _walk_rows(
-                    row_top, top_end, left_is_long, lq, lr, lqs, lrs, ld, sq, sr, sqs, srs, sd,
-                    t, width, fx0, fy0, zq, iwq, q0, dqdx, dqdy, use_w, depth, tri_id, gbuf, span_w)
-                band_covered += covered
-                band_written += written
-            bottom_start = max(row_mid, row_top)
-            if bottom_start < row_bottom:
-                sq, sr, sqs, srs, sd = _edge_start(x1, y1, x2, y2, bottom_start)
-                lq, lr, sq, sr, covered, written = _walk_rows(
-                    bottom_start, row_bottom, left_is_long, lq, lr, lqs, lrs, ld, sq, sr, sqs, srs, sd,
-                    t, width, fx0, fy0, zq, iwq, q0, dqdx, dqdy, use_w, depth, tri_id, gbuf, span_w)
-                band_covered += covered
-                band_written += written
+        n_sweeps = 2 if visibility_pass and n_channels else 1
+        for k in range(n_sweeps):
+            sweep = SWEEP_ALL if n_sweeps == 1 else (SWEEP_DEPTH if k == 0 else SWEEP_CHANNELS)
+            band_covered, band_written = _sweep(
+                sweep, row_lo, row_hi, width, n_mesh, n_channels, use_w, screen, fixed, extra_screen, extra_fixed,
+                channels, channels_back, extra_channels, extra_channels_back, draw_tris, draw_facing, depth, tri_id,
+                gbuf, xs, ys, order, zq, iwq, vals, q0, dqdx, dqdy, span_w, band_covered, band_written)
         counters[band, 0] = band_covered
         counters[band, 1] = band_written
+
+
+@njit(cache=True)
+def _sweep(sweep, row_lo, row_hi, width, n_mesh, n_channels, use_w, screen, fixed, extra_screen, extra_fixed,
+           channels, channels_back, extra_channels, extra_channels_back, draw_tris, draw_facing, depth, tri_id,
+           gbuf, xs, ys, order, zq, iwq, vals, q0, dqdx, dqdy, span_w, band_covered, band_written):
+    """One walk of the draw list over rows [row_lo, row_hi) (see SWEEP_*); returns the band's counts
+    (samples covered, samples that passed the depth test) with this walk's added."""
+    for t in range(draw_tris.shape[0]):
+        for c in range(3):
+            v = draw_tris[t, c]
+            if v < n_mesh:
+                xs[c] = fixed[v, 0]
+                ys[c] = fixed[v, 1]
+            else:
+                xs[c] = extra_fixed[v - n_mesh, 0]
+                ys[c] = extra_fixed[v - n_mesh, 1]
+        # Sort the three corners by y (a tiny fixed network; ties keep their order).
+        order[0], order[1], order[2] = 0, 1, 2
+        if ys[order[1]] < ys[order[0]]:
+            order[0], order[1] = order[1], order[0]
+        if ys[order[2]] < ys[order[1]]:
+            order[1], order[2] = order[2], order[1]
+            if ys[order[1]] < ys[order[0]]:
+                order[0], order[1] = order[1], order[0]
+        a, b, c = order[0], order[1], order[2]
+        x0, y0, x1, y1, x2, y2 = xs[a], ys[a], xs[b], ys[b], xs[c], ys[c]
+        row_top = max(ceil_div(y0 - HALF, SUBPIXEL), row_lo)
+        row_bottom = min(ceil_div(y2 - HALF, SUBPIXEL), row_hi)
+        if row_top >= row_bottom:
+            continue
+        area2 = (x1 - x0) * (y2 - y0) - (x2 - x0) * (y1 - y0)
+        if area2 == 0:
+            continue
+        # Middle vertex right of the long edge (area2 > 0 in y-down screen space): the long
+        # edge is the left one.
+        left_is_long = area2 > 0
+
+        # Plane set-up over the snapped triangle, relative to the top vertex, in pixels.
+        fx0 = x0 / SUBPIXEL
+        fy0 = y0 / SUBPIXEL
+        ex1 = (x1 - x0) / SUBPIXEL
+        ey1 = (y1 - y0) / SUBPIXEL
+        ex2 = (x2 - x0) / SUBPIXEL
+        ey2 = (y2 - y0) / SUBPIXEL
+        inv_area = SUBPIXEL * SUBPIXEL / area2
+        va = draw_tris[t, a]
+        vb = draw_tris[t, b]
+        vc = draw_tris[t, c]
+        za = _fetch(va, n_mesh, screen, extra_screen, 2)
+        zb = _fetch(vb, n_mesh, screen, extra_screen, 2)
+        zc = _fetch(vc, n_mesh, screen, extra_screen, 2)
+        _plane(za, zb, zc, ex1, ey1, ex2, ey2, inv_area, zq)
+        wa = wb = wc = 1.0
+        if use_w:
+            wa = _fetch(va, n_mesh, screen, extra_screen, 3)
+            wb = _fetch(vb, n_mesh, screen, extra_screen, 3)
+            wc = _fetch(vc, n_mesh, screen, extra_screen, 3)
+        _plane(wa, wb, wc, ex1, ey1, ex2, ey2, inv_area, iwq)
+        if n_channels and sweep != SWEEP_DEPTH:
+            back = draw_facing[t] < 0
+            _vertex_values(va, n_mesh, back, channels, channels_back, extra_channels, extra_channels_back,
+                           wa, vals, 0)
+            _vertex_values(vb, n_mesh, back, channels, channels_back, extra_channels, extra_channels_back,
+                           wb, vals, 1)
+            _vertex_values(vc, n_mesh, back, channels, channels_back, extra_channels, extra_channels_back,
+                           wc, vals, 2)
+            for q in range(n_channels):
+                d1 = vals[1, q] - vals[0, q]
+                d2 = vals[2, q] - vals[0, q]
+                q0[q] = vals[0, q]
+                dqdx[q] = (d1 * ey2 - d2 * ey1) * inv_area
+                dqdy[q] = (d2 * ex1 - d1 * ex2) * inv_area
+
+        row_mid = ceil_div(y1 - HALF, SUBPIXEL)
+        lq, lr, lqs, lrs, ld = _edge_start(x0, y0, x2, y2, row_top)
+        top_end = min(row_mid, row_bottom)
+        if row_top < top_end:
+            sq, sr, sqs, srs, sd = _edge_start(x0, y0, x1, y1, row_top)
+            lq, lr, sq, sr, covered, written = _walk_rows(
+                row_top, top_end, left_is_long, lq, lr, lqs, lrs, ld, sq, sr, sqs, srs, sd,
+                t, width, fx0, fy0, zq, iwq, q0, dqdx, dqdy, use_w, sweep, depth, tri_id, gbuf, span_w)
+            band_covered += covered
+            band_written += written
+        bottom_start = max(row_mid, row_top)
+        if bottom_start < row_bottom:
+            sq, sr, sqs, srs, sd = _edge_start(x1, y1, x2, y2, bottom_start)
+            lq, lr, sq, sr, covered, written = _walk_rows(
+                bottom_start, row_bottom, left_is_long, lq, lr, lqs, lrs, ld, sq, sr, sqs, srs, sd,
+                t, width, fx0, fy0, zq, iwq, q0, dqdx, dqdy, use_w, sweep, depth, tri_id, gbuf, span_w)
+            band_covered += covered
+            band_written += written
+    return band_covered, band_written
 
 
 @njit(cache=True, inline="always")
