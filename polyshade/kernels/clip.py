@@ -153,75 +153,68 @@ def classify_triangles(clip, fixed, outcode, triangles, cull_back, width, height
     """
     m = triangles.shape[0]
     for chunk in prange(n_chunks):
-        counts = np.zeros(N_STATUS, np.int64)
-        area = 0.0
-        col0 = width
-        col1 = 0
-        row0 = height
-        row1 = 0
-        for f in range(chunk * m // n_chunks, (chunk + 1) * m // n_chunks):
-            s, area2, c0, c1, r0, r1 = _classify(clip, fixed, outcode, triangles, f, cull_back, width, height, facing)
-            status[f] = s
-            counts[s] += 1
-            if s == ST_DRAW:
-                area += abs(area2)
-                col0 = min(col0, c0)
-                col1 = max(col1, c1)
-                row0 = min(row0, r0)
-                row1 = max(row1, r1)
         for s in range(N_STATUS):
-            chunk_counts[chunk, s] = counts[s]
+            chunk_counts[chunk, s] = 0
+        area = 0.0
+        box_col0 = width
+        box_col1 = 0
+        box_row0 = height
+        box_row1 = 0
+        for f in range(chunk * m // n_chunks, (chunk + 1) * m // n_chunks):
+            a = triangles[f, 0]
+            b = triangles[f, 1]
+            c = triangles[f, 2]
+            facing[f] = 1
+            code_a = outcode[a]
+            code_b = outcode[b]
+            code_c = outcode[c]
+            if code_a & code_b & code_c & OUT_VIEW:
+                s = ST_OUTSIDE
+            elif (code_a | code_b | code_c) & (OUT_NEAR | OUT_GUARD):
+                det = facing_det(clip, a, b, c)
+                if det == 0.0 or not (det == det):
+                    s = ST_EDGE_ON
+                else:
+                    if det < 0.0:
+                        facing[f] = -1
+                    s = ST_BACK if det < 0.0 and cull_back else ST_CLIP
+            else:
+                xa = fixed[a, 0]
+                xb = fixed[b, 0]
+                xc = fixed[c, 0]
+                ya = fixed[a, 1]
+                yb = fixed[b, 1]
+                yc = fixed[c, 1]
+                area2 = (xb - xa) * (yc - ya) - (xc - xa) * (yb - ya)
+                if area2 == 0:
+                    s = ST_EDGE_ON
+                elif area2 > 0 and cull_back:
+                    facing[f] = -1
+                    s = ST_BACK
+                else:
+                    if area2 > 0:
+                        facing[f] = -1
+                    # Reject a triangle whose bounding box holds no pixel centre inside the image.
+                    col0 = max(ceil_div(min(xa, min(xb, xc)) - HALF, SUBPIXEL), 0)
+                    col1 = min(ceil_div(max(xa, max(xb, xc)) - HALF, SUBPIXEL), width)
+                    row0 = max(ceil_div(min(ya, min(yb, yc)) - HALF, SUBPIXEL), 0)
+                    row1 = min(ceil_div(max(ya, max(yb, yc)) - HALF, SUBPIXEL), height)
+                    if col0 >= col1 or row0 >= row1:
+                        s = ST_NO_PIXEL
+                    else:
+                        s = ST_DRAW
+                        area += abs(area2)
+                        box_col0 = min(box_col0, col0)
+                        box_col1 = max(box_col1, col1)
+                        box_row0 = min(box_row0, row0)
+                        box_row1 = max(box_row1, row1)
+            status[f] = s
+            chunk_counts[chunk, s] += 1
         chunk_extent[chunk, EXTENT_AREA] = area / (2.0 * SUBPIXEL * SUBPIXEL)
-        chunk_extent[chunk, EXTENT_COL0] = col0
-        chunk_extent[chunk, EXTENT_COL1] = col1
-        chunk_extent[chunk, EXTENT_ROW0] = row0
-        chunk_extent[chunk, EXTENT_ROW1] = row1
-
-
-@njit(cache=True, inline="always")
-def _classify(clip, fixed, outcode, triangles, f, cull_back, width, height, facing):
-    """classify_triangles for face f: writes facing[f]; returns (status, twice its signed area in
-    fixed-point units squared, col0, col1, row0, row1: the pixel centres its box may cover); the
-    area and box only for ST_DRAW."""
-    a = triangles[f, 0]
-    b = triangles[f, 1]
-    c = triangles[f, 2]
-    facing[f] = 1
-    code_a = outcode[a]
-    code_b = outcode[b]
-    code_c = outcode[c]
-    if code_a & code_b & code_c & OUT_VIEW:
-        return ST_OUTSIDE, 0, 0, 0, 0, 0
-    if (code_a | code_b | code_c) & (OUT_NEAR | OUT_GUARD):
-        det = facing_det(clip, a, b, c)
-        if det == 0.0 or not (det == det):
-            return ST_EDGE_ON, 0, 0, 0, 0, 0
-        if det < 0.0:
-            facing[f] = -1
-            if cull_back:
-                return ST_BACK, 0, 0, 0, 0, 0
-        return ST_CLIP, 0, 0, 0, 0, 0
-    xa = fixed[a, 0]
-    xb = fixed[b, 0]
-    xc = fixed[c, 0]
-    ya = fixed[a, 1]
-    yb = fixed[b, 1]
-    yc = fixed[c, 1]
-    area2 = (xb - xa) * (yc - ya) - (xc - xa) * (yb - ya)
-    if area2 == 0:
-        return ST_EDGE_ON, 0, 0, 0, 0, 0
-    if area2 > 0:
-        facing[f] = -1
-        if cull_back:
-            return ST_BACK, 0, 0, 0, 0, 0
-    # Reject a triangle whose bounding box holds no pixel centre inside the image.
-    col0 = max(ceil_div(min(xa, min(xb, xc)) - HALF, SUBPIXEL), 0)
-    col1 = min(ceil_div(max(xa, max(xb, xc)) - HALF, SUBPIXEL), width)
-    row0 = max(ceil_div(min(ya, min(yb, yc)) - HALF, SUBPIXEL), 0)
-    row1 = min(ceil_div(max(ya, max(yb, yc)) - HALF, SUBPIXEL), height)
-    if col0 >= col1 or row0 >= row1:
-        return ST_NO_PIXEL, 0, 0, 0, 0, 0
-    return ST_DRAW, area2, col0, col1, row0, row1
+        chunk_extent[chunk, EXTENT_COL0] = box_col0
+        chunk_extent[chunk, EXTENT_COL1] = box_col1
+        chunk_extent[chunk, EXTENT_ROW0] = box_row0
+        chunk_extent[chunk, EXTENT_ROW1] = box_row1
 
 
 @njit(cache=True)

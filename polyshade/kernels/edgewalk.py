@@ -73,73 +73,7 @@ def _edge_start(xa, ya, xb, yb, row):
     return q, r, q_step, r_step, d
 
 
-@njit(cache=True, inline="always")
-def _span_depth(row, i0, i1, t, z, dz, iw, diw, use_w, depth, tri_id, span_w):
-    """Depth-test pixels [i0, i1) of `row` against triangle t, whose depth at i0 is z (step dz).
-
-    Where the test passes, writes depth and tri_id, and, when use_w, the pixel's w (1 / the
-    stepped 1/w, starting at iw, step diw) into span_w[i - i0] for the channel passes.
-    Returns how many pixels passed. Every quantity is a scalar so that it stays in a register.
-    """
-    written = 0
-    for i in range(i0, i1):
-        if z < depth[row, i] and z <= 1.0:
-            depth[row, i] = z
-            tri_id[row, i] = t
-            written += 1
-            if use_w:
-                span_w[i - i0] = 1.0 / iw
-        z += dz
-        iw += diw
-    return written
-
-
-@njit(cache=True, inline="always")
-def _span_visible_w(row, i0, i1, t, iw, diw, tri_id, span_w):
-    """The second sweep's replacement for _span_depth: span_w[i - i0] = w at the pixels of the span
-    that triangle t won (stepping 1/w exactly as the depth sweep did). Returns how many it won."""
-    won = 0
-    for i in range(i0, i1):
-        if tri_id[row, i] == t:
-            span_w[i - i0] = 1.0 / iw
-            won += 1
-        iw += diw
-    return won
-
-
-@njit(cache=True, inline="always")
-def _span_channels(row, i0, i1, t, first, count, q0, dqdx, dqdy, px, py, use_w, tri_id, gbuf, span_w):
-    """Write channels [first, first + count) (count <= 3) of the pixels of the span that triangle t won.
-
-    Each channel starts from its plane equation at pixel centre (px, py) (offsets from the
-    triangle's top vertex) and is stepped by its x-gradient at every pixel, as in the depth pass.
-    """
-    c0 = q0[first] + dqdx[first] * px + dqdy[first] * py
-    d0 = dqdx[first]
-    c1 = 0.0
-    d1 = 0.0
-    c2 = 0.0
-    d2 = 0.0
-    if count > 1:
-        c1 = q0[first + 1] + dqdx[first + 1] * px + dqdy[first + 1] * py
-        d1 = dqdx[first + 1]
-    if count > 2:
-        c2 = q0[first + 2] + dqdx[first + 2] * px + dqdy[first + 2] * py
-        d2 = dqdx[first + 2]
-    for i in range(i0, i1):
-        if tri_id[row, i] == t:
-            w = span_w[i - i0] if use_w else 1.0
-            gbuf[row, i, first] = c0 * w
-            if count > 1:
-                gbuf[row, i, first + 1] = c1 * w
-            if count > 2:
-                gbuf[row, i, first + 2] = c2 * w
-        c0 += d0
-        c1 += d1
-        c2 += d2
-
-
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _walk_rows(row_from, row_to, left_is_long, lq, lr, lqs, lrs, ld, sq, sr, sqs, srs, sd,
                t, width, fx0, fy0, zq, iwq, q0, dqdx, dqdy, use_w, sweep, depth, tri_id, gbuf, span_w):
     """Draw rows [row_from, row_to) between the long edge (l*) and a short edge (s*).
@@ -167,17 +101,56 @@ def _walk_rows(row_from, row_to, left_is_long, lq, lr, lqs, lrs, ld, sq, sr, sqs
             py = row + 0.5 - fy0
             z = zq[0] + zq[1] * px + zq[2] * py
             iw = iwq[0] + iwq[1] * px + iwq[2] * py
+            # Every interpolated quantity is a scalar here, so that it stays in a register.
+            passed = 0
             if sweep == SWEEP_CHANNELS:
-                passed = _span_visible_w(row, i0, i1, t, iw, iwq[1], tri_id, span_w) if use_w else 1
+                # The pixels of the span this triangle won in the depth sweep; their w as it gave them.
+                for i in range(i0, i1):
+                    if tri_id[row, i] == t:
+                        span_w[i - i0] = 1.0 / iw
+                        passed += 1
+                    iw += iwq[1]
             else:
+                # Depth test; where it passes, depth, triangle id and (for the channels) w.
                 covered += i1 - i0
-                passed = _span_depth(row, i0, i1, t, z, zq[1], iw, iwq[1], use_w and sweep == SWEEP_ALL, depth,
-                                     tri_id, span_w)
+                dz = zq[1]
+                diw = iwq[1]
+                keep_w = use_w and sweep == SWEEP_ALL
+                for i in range(i0, i1):
+                    if z < depth[row, i] and z <= 1.0:
+                        depth[row, i] = z
+                        tri_id[row, i] = t
+                        passed += 1
+                        if keep_w:
+                            span_w[i - i0] = 1.0 / iw
+                    z += dz
+                    iw += diw
                 written += passed
             if passed and sweep != SWEEP_DEPTH:
+                # The channels of the pixels won, three at a time: each starts from its plane at the
+                # span's first pixel centre and steps by its x-gradient, as depth did.
                 for first in range(0, n_channels, 3):
-                    _span_channels(row, i0, i1, t, first, min(3, n_channels - first), q0, dqdx, dqdy,
-                                   px, py, use_w, tri_id, gbuf, span_w)
+                    count = min(3, n_channels - first)
+                    c0 = q0[first] + dqdx[first] * px + dqdy[first] * py
+                    d0 = dqdx[first]
+                    c1 = d1 = c2 = d2 = 0.0
+                    if count > 1:
+                        c1 = q0[first + 1] + dqdx[first + 1] * px + dqdy[first + 1] * py
+                        d1 = dqdx[first + 1]
+                    if count > 2:
+                        c2 = q0[first + 2] + dqdx[first + 2] * px + dqdy[first + 2] * py
+                        d2 = dqdx[first + 2]
+                    for i in range(i0, i1):
+                        if tri_id[row, i] == t:
+                            w = span_w[i - i0] if use_w else 1.0
+                            gbuf[row, i, first] = c0 * w
+                            if count > 1:
+                                gbuf[row, i, first + 1] = c1 * w
+                            if count > 2:
+                                gbuf[row, i, first + 2] = c2 * w
+                        c0 += d0
+                        c1 += d1
+                        c2 += d2
         # Step both edges one row down, exactly.
         lq += lqs
         lr -= lrs
@@ -237,6 +210,8 @@ def rasterize(screen, fixed, extra_screen, extra_fixed, channels, channels_back,
         order = np.empty(3, np.int64)
         zq = np.empty(3)
         iwq = np.empty(3)
+        vals_z = np.empty(3)
+        vals_w = np.empty(3)
         vals = np.empty((3, max(n_channels, 1)))
         q0 = np.empty(max(n_channels, 1))
         dqdx = np.empty(max(n_channels, 1))
@@ -247,131 +222,98 @@ def rasterize(screen, fixed, extra_screen, extra_fixed, channels, channels_back,
         n_sweeps = 2 if visibility_pass and n_channels else 1
         for k in range(n_sweeps):
             sweep = SWEEP_ALL if n_sweeps == 1 else (SWEEP_DEPTH if k == 0 else SWEEP_CHANNELS)
-            band_covered, band_written = _sweep(
-                sweep, row_lo, row_hi, width, n_mesh, n_channels, use_w, screen, fixed, extra_screen, extra_fixed,
-                channels, channels_back, extra_channels, extra_channels_back, draw_tris, draw_facing, depth, tri_id,
-                gbuf, xs, ys, order, zq, iwq, vals, q0, dqdx, dqdy, span_w, band_covered, band_written)
+            for t in range(draw_tris.shape[0]):
+                for c in range(3):
+                    v = draw_tris[t, c]
+                    if v < n_mesh:
+                        xs[c] = fixed[v, 0]
+                        ys[c] = fixed[v, 1]
+                    else:
+                        xs[c] = extra_fixed[v - n_mesh, 0]
+                        ys[c] = extra_fixed[v - n_mesh, 1]
+                # Sort the three corners by y (a tiny fixed network; ties keep their order).
+                order[0], order[1], order[2] = 0, 1, 2
+                if ys[order[1]] < ys[order[0]]:
+                    order[0], order[1] = order[1], order[0]
+                if ys[order[2]] < ys[order[1]]:
+                    order[1], order[2] = order[2], order[1]
+                    if ys[order[1]] < ys[order[0]]:
+                        order[0], order[1] = order[1], order[0]
+                a, b, c = order[0], order[1], order[2]
+                x0, y0, x1, y1, x2, y2 = xs[a], ys[a], xs[b], ys[b], xs[c], ys[c]
+                row_top = max(ceil_div(y0 - HALF, SUBPIXEL), row_lo)
+                row_bottom = min(ceil_div(y2 - HALF, SUBPIXEL), row_hi)
+                if row_top >= row_bottom:
+                    continue
+                area2 = (x1 - x0) * (y2 - y0) - (x2 - x0) * (y1 - y0)
+                if area2 == 0:
+                    continue
+                # Middle vertex right of the long edge (area2 > 0 in y-down screen space): the long
+                # edge is the left one.
+                left_is_long = area2 > 0
+
+                # Plane set-up over the snapped triangle, relative to the top vertex, in pixels.
+                fx0 = x0 / SUBPIXEL
+                fy0 = y0 / SUBPIXEL
+                ex1 = (x1 - x0) / SUBPIXEL
+                ey1 = (y1 - y0) / SUBPIXEL
+                ex2 = (x2 - x0) / SUBPIXEL
+                ey2 = (y2 - y0) / SUBPIXEL
+                inv_area = SUBPIXEL * SUBPIXEL / area2
+                for corner in range(3):
+                    v = draw_tris[t, order[corner]]
+                    vals_z[corner] = _fetch(v, n_mesh, screen, extra_screen, 2)
+                    inv_w = _fetch(v, n_mesh, screen, extra_screen, 3) if use_w else 1.0
+                    vals_w[corner] = inv_w
+                    if n_channels and sweep != SWEEP_DEPTH:
+                        back = draw_facing[t] < 0
+                        for ch in range(n_channels):
+                            if v < n_mesh:
+                                value = channels_back[v, ch] if back else channels[v, ch]
+                            else:
+                                value = extra_channels_back[v - n_mesh, ch] if back else extra_channels[v - n_mesh, ch]
+                            vals[corner, ch] = value * inv_w
+                # (value at the top vertex, d/dx, d/dy) of depth, 1/w and each channel (/ w).
+                d1 = vals_z[1] - vals_z[0]
+                d2 = vals_z[2] - vals_z[0]
+                zq[0] = vals_z[0]
+                zq[1] = (d1 * ey2 - d2 * ey1) * inv_area
+                zq[2] = (d2 * ex1 - d1 * ex2) * inv_area
+                d1 = vals_w[1] - vals_w[0]
+                d2 = vals_w[2] - vals_w[0]
+                iwq[0] = vals_w[0]
+                iwq[1] = (d1 * ey2 - d2 * ey1) * inv_area
+                iwq[2] = (d2 * ex1 - d1 * ex2) * inv_area
+                if n_channels and sweep != SWEEP_DEPTH:
+                    for q in range(n_channels):
+                        d1 = vals[1, q] - vals[0, q]
+                        d2 = vals[2, q] - vals[0, q]
+                        q0[q] = vals[0, q]
+                        dqdx[q] = (d1 * ey2 - d2 * ey1) * inv_area
+                        dqdy[q] = (d2 * ex1 - d1 * ex2) * inv_area
+
+                row_mid = ceil_div(y1 - HALF, SUBPIXEL)
+                lq, lr, lqs, lrs, ld = _edge_start(x0, y0, x2, y2, row_top)
+                top_end = min(row_mid, row_bottom)
+                if row_top < top_end:
+                    sq, sr, sqs, srs, sd = _edge_start(x0, y0, x1, y1, row_top)
+                    lq, lr, sq, sr, covered, written = _walk_rows(
+                        row_top, top_end, left_is_long, lq, lr, lqs, lrs, ld, sq, sr, sqs, srs, sd,
+                        t, width, fx0, fy0, zq, iwq, q0, dqdx, dqdy, use_w, sweep, depth, tri_id, gbuf, span_w)
+                    band_covered += covered
+                    band_written += written
+                bottom_start = max(row_mid, row_top)
+                if bottom_start < row_bottom:
+                    sq, sr, sqs, srs, sd = _edge_start(x1, y1, x2, y2, bottom_start)
+                    lq, lr, sq, sr, covered, written = _walk_rows(
+                        bottom_start, row_bottom, left_is_long, lq, lr, lqs, lrs, ld, sq, sr, sqs, srs, sd,
+                        t, width, fx0, fy0, zq, iwq, q0, dqdx, dqdy, use_w, sweep, depth, tri_id, gbuf, span_w)
+                    band_covered += covered
+                    band_written += written
         counters[band, 0] = band_covered
         counters[band, 1] = band_written
 
 
 @njit(cache=True)
-def _sweep(sweep, row_lo, row_hi, width, n_mesh, n_channels, use_w, screen, fixed, extra_screen, extra_fixed,
-           channels, channels_back, extra_channels, extra_channels_back, draw_tris, draw_facing, depth, tri_id,
-           gbuf, xs, ys, order, zq, iwq, vals, q0, dqdx, dqdy, span_w, band_covered, band_written):
-    """One walk of the draw list over rows [row_lo, row_hi) (see SWEEP_*); returns the band's counts
-    (samples covered, samples that passed the depth test) with this walk's added."""
-    for t in range(draw_tris.shape[0]):
-        for c in range(3):
-            v = draw_tris[t, c]
-            if v < n_mesh:
-                xs[c] = fixed[v, 0]
-                ys[c] = fixed[v, 1]
-            else:
-                xs[c] = extra_fixed[v - n_mesh, 0]
-                ys[c] = extra_fixed[v - n_mesh, 1]
-        # Sort the three corners by y (a tiny fixed network; ties keep their order).
-        order[0], order[1], order[2] = 0, 1, 2
-        if ys[order[1]] < ys[order[0]]:
-            order[0], order[1] = order[1], order[0]
-        if ys[order[2]] < ys[order[1]]:
-            order[1], order[2] = order[2], order[1]
-            if ys[order[1]] < ys[order[0]]:
-                order[0], order[1] = order[1], order[0]
-        a, b, c = order[0], order[1], order[2]
-        x0, y0, x1, y1, x2, y2 = xs[a], ys[a], xs[b], ys[b], xs[c], ys[c]
-        row_top = max(ceil_div(y0 - HALF, SUBPIXEL), row_lo)
-        row_bottom = min(ceil_div(y2 - HALF, SUBPIXEL), row_hi)
-        if row_top >= row_bottom:
-            continue
-        area2 = (x1 - x0) * (y2 - y0) - (x2 - x0) * (y1 - y0)
-        if area2 == 0:
-            continue
-        # Middle vertex right of the long edge (area2 > 0 in y-down screen space): the long
-        # edge is the left one.
-        left_is_long = area2 > 0
-
-        # Plane set-up over the snapped triangle, relative to the top vertex, in pixels.
-        fx0 = x0 / SUBPIXEL
-        fy0 = y0 / SUBPIXEL
-        ex1 = (x1 - x0) / SUBPIXEL
-        ey1 = (y1 - y0) / SUBPIXEL
-        ex2 = (x2 - x0) / SUBPIXEL
-        ey2 = (y2 - y0) / SUBPIXEL
-        inv_area = SUBPIXEL * SUBPIXEL / area2
-        va = draw_tris[t, a]
-        vb = draw_tris[t, b]
-        vc = draw_tris[t, c]
-        za = _fetch(va, n_mesh, screen, extra_screen, 2)
-        zb = _fetch(vb, n_mesh, screen, extra_screen, 2)
-        zc = _fetch(vc, n_mesh, screen, extra_screen, 2)
-        _plane(za, zb, zc, ex1, ey1, ex2, ey2, inv_area, zq)
-        wa = wb = wc = 1.0
-        if use_w:
-            wa = _fetch(va, n_mesh, screen, extra_screen, 3)
-            wb = _fetch(vb, n_mesh, screen, extra_screen, 3)
-            wc = _fetch(vc, n_mesh, screen, extra_screen, 3)
-        _plane(wa, wb, wc, ex1, ey1, ex2, ey2, inv_area, iwq)
-        if n_channels and sweep != SWEEP_DEPTH:
-            back = draw_facing[t] < 0
-            _vertex_values(va, n_mesh, back, channels, channels_back, extra_channels, extra_channels_back,
-                           wa, vals, 0)
-            _vertex_values(vb, n_mesh, back, channels, channels_back, extra_channels, extra_channels_back,
-                           wb, vals, 1)
-            _vertex_values(vc, n_mesh, back, channels, channels_back, extra_channels, extra_channels_back,
-                           wc, vals, 2)
-            for q in range(n_channels):
-                d1 = vals[1, q] - vals[0, q]
-                d2 = vals[2, q] - vals[0, q]
-                q0[q] = vals[0, q]
-                dqdx[q] = (d1 * ey2 - d2 * ey1) * inv_area
-                dqdy[q] = (d2 * ex1 - d1 * ex2) * inv_area
-
-        row_mid = ceil_div(y1 - HALF, SUBPIXEL)
-        lq, lr, lqs, lrs, ld = _edge_start(x0, y0, x2, y2, row_top)
-        top_end = min(row_mid, row_bottom)
-        if row_top < top_end:
-            sq, sr, sqs, srs, sd = _edge_start(x0, y0, x1, y1, row_top)
-            lq, lr, sq, sr, covered, written = _walk_rows(
-                row_top, top_end, left_is_long, lq, lr, lqs, lrs, ld, sq, sr, sqs, srs, sd,
-                t, width, fx0, fy0, zq, iwq, q0, dqdx, dqdy, use_w, sweep, depth, tri_id, gbuf, span_w)
-            band_covered += covered
-            band_written += written
-        bottom_start = max(row_mid, row_top)
-        if bottom_start < row_bottom:
-            sq, sr, sqs, srs, sd = _edge_start(x1, y1, x2, y2, bottom_start)
-            lq, lr, sq, sr, covered, written = _walk_rows(
-                bottom_start, row_bottom, left_is_long, lq, lr, lqs, lrs, ld, sq, sr, sqs, srs, sd,
-                t, width, fx0, fy0, zq, iwq, q0, dqdx, dqdy, use_w, sweep, depth, tri_id, gbuf, span_w)
-            band_covered += covered
-            band_written += written
-    return band_covered, band_written
-
-
-@njit(cache=True, inline="always")
 def _fetch(v, n_mesh, screen, extra_screen, col):
     return screen[v, col] if v < n_mesh else extra_screen[v - n_mesh, col]
-
-
-@njit(cache=True, inline="always")
-def _plane(qa, qb, qc, ex1, ey1, ex2, ey2, inv_area, out):
-    """out = (value at the top vertex, d/dx, d/dy) of the plane through the sorted corners' values."""
-    d1 = qb - qa
-    d2 = qc - qa
-    out[0] = qa
-    out[1] = (d1 * ey2 - d2 * ey1) * inv_area
-    out[2] = (d2 * ex1 - d1 * ex2) * inv_area
-
-
-@njit(cache=True, inline="always")
-def _vertex_values(v, n_mesh, back, channels, channels_back, extra_channels, extra_channels_back, inv_w,
-                   vals, corner):
-    """vals[corner, :] = vertex v's channels (the back-face set on a back face), times 1/w."""
-    if v < n_mesh:
-        source = channels_back if back else channels
-        row = v
-    else:
-        source = extra_channels_back if back else extra_channels
-        row = v - n_mesh
-    for ch in range(vals.shape[1]):
-        vals[corner, ch] = source[row, ch] * inv_w
