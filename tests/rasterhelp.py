@@ -22,6 +22,7 @@ def raster(xy, tris, width, height, z=None, inv_w=None, channels=None, perspecti
     channels = np.zeros((k, 0)) if channels is None else np.ascontiguousarray(channels, dtype=np.float64)
     channels_back = channels if channels_back is None else np.ascontiguousarray(channels_back, dtype=np.float64)
     n_channels = channels.shape[1]
+    assert n_channels % 3 == 0, "the edge walker interpolates channels in threes"
     tris = np.ascontiguousarray(tris, dtype=np.int32)
     facing = np.ones(tris.shape[0], np.int8) if facing is None else np.asarray(facing, np.int8)
     depth = np.full((height, width), np.inf)

@@ -191,8 +191,8 @@ def test_beyond_far_plane_is_not_drawn():
 
 def test_back_facing_triangles_take_back_channels():
     xy = np.array([(0.0, 0.0), (8.0, 0.0), (0.0, 8.0)])
-    front = np.ones((3, 1))
-    back = -np.ones((3, 1))
+    front = np.ones((3, 3))
+    back = -np.ones((3, 3))
     _, tri_id, gbuf, _ = raster(xy, [[0, 1, 2]], 8, 8, channels=front, channels_back=back, facing=[-1])
     assert (gbuf[tri_id >= 0] == -1.0).all()
 
@@ -211,7 +211,7 @@ def test_band_count_does_not_change_the_result():
 
 
 @pytest.mark.parametrize("perspective", [True, False])
-@pytest.mark.parametrize("n_channels", [3, 7])
+@pytest.mark.parametrize("n_channels", [3, 9])
 def test_visibility_pass_gives_the_same_bits_and_counts(perspective, n_channels):
     """Two walks (visibility, then channels of the visible fragments) = one walk, to the bit."""
     rng = np.random.default_rng(11)

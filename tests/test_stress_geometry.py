@@ -77,7 +77,7 @@ def test_slivers_cover_exactly_and_interpolate_convexly(aspect, direction, persp
     xy = _sliver(aspect, direction, length)
     width = int(xy[:, 0].max()) + 3
     height = int(xy[:, 1].max()) + 3
-    values = np.array([[0.0, 1.0], [5.0, -1.0], [1.0, 0.5]])
+    values = np.array([[0.0, 1.0, -3.0], [5.0, -1.0, 2.0], [1.0, 0.5, 0.25]])
     inv_w = np.array([1.0, 0.05, 0.4]) if perspective else np.ones(3)
     z = np.array([-0.5, 0.9, 0.1])
     depth, tri_id, gbuf, _ = raster(xy, [[0, 1, 2]], width, height, z=z, inv_w=inv_w, channels=values,

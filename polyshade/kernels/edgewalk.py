@@ -73,98 +73,6 @@ def _edge_start(xa, ya, xb, yb, row):
     return q, r, q_step, r_step, d
 
 
-@njit(cache=True)
-def _walk_rows(row_from, row_to, left_is_long, lq, lr, lqs, lrs, ld, sq, sr, sqs, srs, sd,
-               t, width, fx0, fy0, zq, iwq, q0, dqdx, dqdy, use_w, sweep, depth, tri_id, gbuf, span_w):
-    """Draw rows [row_from, row_to) between the long edge (l*) and a short edge (s*).
-
-    sweep: SWEEP_ALL (depth test, then the channels of the pixels won), SWEEP_DEPTH (depth and
-    triangle id only) or SWEEP_CHANNELS (no depth test: the channels where tri_id is t).
-
-    zq, iwq: (value at the top vertex, d/dx, d/dy) of depth and of 1/w; q0, dqdx, dqdy: the
-    channels' planes (channel / w when use_w). Returns the edge states after the last row (so the
-    walk can continue) and the counts (samples covered, samples that passed the depth test).
-    """
-    n_channels = gbuf.shape[2]
-    covered = 0
-    written = 0
-    for row in range(row_from, row_to):
-        if left_is_long:
-            i_left, i_right = lq, sq
-        else:
-            i_left, i_right = sq, lq
-        i0 = max(i_left, 0)
-        i1 = min(i_right, width)
-        if i0 < i1:
-            # Direct evaluation at the span start; incremental steps along the span.
-            px = i0 + 0.5 - fx0
-            py = row + 0.5 - fy0
-            z = zq[0] + zq[1] * px + zq[2] * py
-            iw = iwq[0] + iwq[1] * px + iwq[2] * py
-            # Every interpolated quantity is a scalar here, so that it stays in a register.
-            passed = 0
-            if sweep == SWEEP_CHANNELS:
-                # The pixels of the span this triangle won in the depth sweep; their w as it gave them.
-                for i in range(i0, i1):
-                    if tri_id[row, i] == t:
-                        span_w[i - i0] = 1.0 / iw
-                        passed += 1
-                    iw += iwq[1]
-            else:
-                # Depth test; where it passes, depth, triangle id and (for the channels) w.
-                covered += i1 - i0
-                dz = zq[1]
-                diw = iwq[1]
-                keep_w = use_w and sweep == SWEEP_ALL
-                for i in range(i0, i1):
-                    if z < depth[row, i] and z <= 1.0:
-                        depth[row, i] = z
-                        tri_id[row, i] = t
-                        passed += 1
-                        if keep_w:
-                            span_w[i - i0] = 1.0 / iw
-                    z += dz
-                    iw += diw
-                written += passed
-            if passed and sweep != SWEEP_DEPTH:
-                # The channels of the pixels won, three at a time: each starts from its plane at the
-                # span's first pixel centre and steps by its x-gradient, as depth did.
-                for first in range(0, n_channels, 3):
-                    count = min(3, n_channels - first)
-                    c0 = q0[first] + dqdx[first] * px + dqdy[first] * py
-                    d0 = dqdx[first]
-                    c1 = d1 = c2 = d2 = 0.0
-                    if count > 1:
-                        c1 = q0[first + 1] + dqdx[first + 1] * px + dqdy[first + 1] * py
-                        d1 = dqdx[first + 1]
-                    if count > 2:
-                        c2 = q0[first + 2] + dqdx[first + 2] * px + dqdy[first + 2] * py
-                        d2 = dqdx[first + 2]
-                    for i in range(i0, i1):
-                        if tri_id[row, i] == t:
-                            w = span_w[i - i0] if use_w else 1.0
-                            gbuf[row, i, first] = c0 * w
-                            if count > 1:
-                                gbuf[row, i, first + 1] = c1 * w
-                            if count > 2:
-                                gbuf[row, i, first + 2] = c2 * w
-                        c0 += d0
-                        c1 += d1
-                        c2 += d2
-        # Step both edges one row down, exactly.
-        lq += lqs
-        lr -= lrs
-        if lr < 0:
-            lr += ld
-            lq += 1
-        sq += sqs
-        sr -= srs
-        if sr < 0:
-            sr += sd
-            sq += 1
-    return lq, lr, sq, sr, covered, written
-
-
 @njit(cache=True, parallel=True)
 def rasterize(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels,
               extra_channels_back, draw_tris, draw_facing, perspective, visibility_pass, n_bands, depth, tri_id,
@@ -185,8 +93,8 @@ def rasterize(screen, fixed, extra_screen, extra_fixed, channels, channels_back,
     same bits either way.
     depth: (H, W) float64, set to +inf and then the depth of the visible surface; tri_id: (H, W)
     int32, set to -1 and then the draw-list index of the visible triangle (each band initialises
-    its own rows: no separate pass over the frame); gbuf: (H, W, C) float64, gets the interpolated
-    channels of the visible triangle (untouched where tri_id is -1). counters: (n_bands, 2) int64:
+    its own rows: no separate pass over the frame); gbuf: (H, W, C) float64, C a multiple of 3 (what
+    the pipeline interpolates is 3-vectors), gets the interpolated channels of the visible triangle (untouched where tri_id is -1). counters: (n_bands, 2) int64:
     samples covered, samples that passed the depth test, per band.
 
     Each span is walked once for depth (and 1/w), then once per group of three channels over the
@@ -293,23 +201,86 @@ def rasterize(screen, fixed, extra_screen, extra_fixed, channels, channels_back,
                         dqdy[q] = (d2 * ex1 - d1 * ex2) * inv_area
 
                 row_mid = ceil_div(y1 - HALF, SUBPIXEL)
+                # Rows [row_top, row_bottom) between the long edge (l*, top to bottom vertex) and a
+                # short edge (s*: top to middle vertex above row_mid, middle to bottom below it),
+                # in one loop so that the span code exists once.
                 lq, lr, lqs, lrs, ld = _edge_start(x0, y0, x2, y2, row_top)
-                top_end = min(row_mid, row_bottom)
-                if row_top < top_end:
+                if row_top < row_mid:
                     sq, sr, sqs, srs, sd = _edge_start(x0, y0, x1, y1, row_top)
-                    lq, lr, sq, sr, covered, written = _walk_rows(
-                        row_top, top_end, left_is_long, lq, lr, lqs, lrs, ld, sq, sr, sqs, srs, sd,
-                        t, width, fx0, fy0, zq, iwq, q0, dqdx, dqdy, use_w, sweep, depth, tri_id, gbuf, span_w)
-                    band_covered += covered
-                    band_written += written
-                bottom_start = max(row_mid, row_top)
-                if bottom_start < row_bottom:
-                    sq, sr, sqs, srs, sd = _edge_start(x1, y1, x2, y2, bottom_start)
-                    lq, lr, sq, sr, covered, written = _walk_rows(
-                        bottom_start, row_bottom, left_is_long, lq, lr, lqs, lrs, ld, sq, sr, sqs, srs, sd,
-                        t, width, fx0, fy0, zq, iwq, q0, dqdx, dqdy, use_w, sweep, depth, tri_id, gbuf, span_w)
-                    band_covered += covered
-                    band_written += written
+                else:
+                    sq, sr, sqs, srs, sd = _edge_start(x1, y1, x2, y2, row_top)
+                for row in range(row_top, row_bottom):
+                    if row == row_mid and row > row_top:
+                        # The lower half: the short edge from the middle vertex down.
+                        sq, sr, sqs, srs, sd = _edge_start(x1, y1, x2, y2, row)
+                    if left_is_long:
+                        i_left, i_right = lq, sq
+                    else:
+                        i_left, i_right = sq, lq
+                    i0 = max(i_left, 0)
+                    i1 = min(i_right, width)
+                    if i0 < i1:
+                        # Direct evaluation at the span start; incremental steps along the span.
+                        px = i0 + 0.5 - fx0
+                        py = row + 0.5 - fy0
+                        z = zq[0] + zq[1] * px + zq[2] * py
+                        iw = iwq[0] + iwq[1] * px + iwq[2] * py
+                        # Every interpolated quantity is a scalar here, so that it stays in a register.
+                        passed = 0
+                        if sweep == SWEEP_CHANNELS:
+                            # The pixels of the span this triangle won in the depth sweep; their w as it gave them.
+                            for i in range(i0, i1):
+                                if tri_id[row, i] == t:
+                                    span_w[i - i0] = 1.0 / iw
+                                    passed += 1
+                                iw += iwq[1]
+                        else:
+                            # Depth test; where it passes, depth, triangle id and (for the channels) w.
+                            band_covered += i1 - i0
+                            dz = zq[1]
+                            diw = iwq[1]
+                            # (w is 1 exactly without perspective: 1/w is the constant plane 1.)
+                            keep_w = n_channels > 0 and sweep == SWEEP_ALL
+                            for i in range(i0, i1):
+                                if z < depth[row, i] and z <= 1.0:
+                                    depth[row, i] = z
+                                    tri_id[row, i] = t
+                                    passed += 1
+                                    if keep_w:
+                                        span_w[i - i0] = 1.0 / iw
+                                z += dz
+                                iw += diw
+                            band_written += passed
+                        if passed and sweep != SWEEP_DEPTH:
+                            # The channels of the pixels won, three at a time: each starts from its plane at the
+                            # span's first pixel centre and steps by its x-gradient, as depth did.
+                            for first in range(0, n_channels, 3):
+                                c0 = q0[first] + dqdx[first] * px + dqdy[first] * py
+                                c1 = q0[first + 1] + dqdx[first + 1] * px + dqdy[first + 1] * py
+                                c2 = q0[first + 2] + dqdx[first + 2] * px + dqdy[first + 2] * py
+                                d0 = dqdx[first]
+                                d1 = dqdx[first + 1]
+                                d2 = dqdx[first + 2]
+                                for i in range(i0, i1):
+                                    if tri_id[row, i] == t:
+                                        w = span_w[i - i0]
+                                        gbuf[row, i, first] = c0 * w
+                                        gbuf[row, i, first + 1] = c1 * w
+                                        gbuf[row, i, first + 2] = c2 * w
+                                    c0 += d0
+                                    c1 += d1
+                                    c2 += d2
+                    # Step both edges one row down, exactly.
+                    lq += lqs
+                    lr -= lrs
+                    if lr < 0:
+                        lr += ld
+                        lq += 1
+                    sq += sqs
+                    sr -= srs
+                    if sr < 0:
+                        sr += sd
+                        sq += 1
         counters[band, 0] = band_covered
         counters[band, 1] = band_written
 
