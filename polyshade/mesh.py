@@ -151,12 +151,19 @@ class Mesh:
     def signed_volume(self) -> float:
         # About the bounding box centre: the same volume, without cancellation far from the origin.
         centre = 0.5 * (self.bounds[0] + self.bounds[1])
-        p = self.vertices[self.triangles] - centre
-        return float(np.einsum("ij,ij->", p[:, 0], np.cross(p[:, 1], p[:, 2])) / 6.0)
+        p = self.vertices - centre
+        a, b, c = (p[self.triangles[:, k]] for k in range(3))
+        # sum of a . (b x c), by components (np.cross on (m, 3) arrays is several times slower)
+        det = (a[:, 0] * (b[:, 1] * c[:, 2] - b[:, 2] * c[:, 1])
+               + a[:, 1] * (b[:, 2] * c[:, 0] - b[:, 0] * c[:, 2])
+               + a[:, 2] * (b[:, 0] * c[:, 1] - b[:, 1] * c[:, 0]))
+        return float(det.sum() / 6.0)
 
     @cached_property
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
-        used = self.vertices[np.unique(self.triangles)]
+        referenced = np.zeros(len(self.vertices), dtype=bool)
+        referenced[self.triangles.reshape(-1)] = True
+        used = self.vertices if referenced.all() else self.vertices[referenced]
         low, high = used.min(axis=0), used.max(axis=0)
         low.setflags(write=False)
         high.setflags(write=False)
@@ -331,6 +338,7 @@ def _quiet_trimesh():
 # g, s, usemtl, mtllib, comments, unknown keywords like the stray "$" in cow.obj) is skipped. The
 # payload stops at a '#' comment.
 _OBJ_GEOMETRY_LINE = re.compile(rb"^[ \t]*(v|vn|f)[ \t]+([^\n#]*)", re.MULTILINE)
+_OBJ_KIND = {b"v": 0, b"vn": 1, b"f": 2}
 _RUNS_OF_BLANKS = re.compile(rb"[ \t\f\v]+")
 _BLANKS_AROUND_NEWLINE = re.compile(rb" ?\n ?")
 _EMPTY_INDEX_FIELD = re.compile(rb"/(?=[/ \n]|\Z)")
@@ -339,8 +347,12 @@ _EMPTY_INDEX_FIELD = re.compile(rb"/(?=[/ \n]|\Z)")
 def _join_lines(payloads) -> bytes:
     """Join payloads one per line, with single spaces between the tokens and none at line ends."""
     text = b"\n".join(payloads)
-    text = _RUNS_OF_BLANKS.sub(b" ", text)
-    text = _BLANKS_AROUND_NEWLINE.sub(b"\n", text)
+    # The regular expressions cost seconds on a 70 MB file; most writers separate tokens with
+    # single spaces already, which a few substring searches (fast, C-level) can confirm.
+    if any(blank in text for blank in (b"  ", b"\t", b"\f", b"\v")):
+        text = _RUNS_OF_BLANKS.sub(b" ", text)
+    if b" \n" in text or b"\n " in text:
+        text = _BLANKS_AROUND_NEWLINE.sub(b"\n", text)
     return text.strip(b" ")
 
 
@@ -352,8 +364,10 @@ def _tokens_per_line(text: bytes, n_lines: int) -> np.ndarray:
     newline = np.flatnonzero(chars == ord("\n"))
     line_end = np.append(newline, len(chars))
     line_start = np.insert(newline + 1, 0, 0)
-    spaces = np.concatenate([[0], np.cumsum(chars == ord(" "))])
-    count = spaces[line_end] - spaces[line_start] + 1
+    # Spaces per line from the sorted space positions (a running count over every character
+    # would be an int64 array 8 times the file's size).
+    spaces = np.flatnonzero(chars == ord(" "))
+    count = np.searchsorted(spaces, line_end) - np.searchsorted(spaces, line_start) + 1
     count[line_end == line_start] = 0
     return count
 
@@ -378,19 +392,22 @@ def read_obj(data: bytes, path: str) -> dict:
     lines = _OBJ_GEOMETRY_LINE.findall(data)
     if not lines:
         raise MeshError(f"{path}: no vertices or faces found; is this an OBJ file?")
-    keywords, payloads = zip(*lines)
-    keywords = np.array(keywords)
-    payloads = np.array(payloads, dtype=object)
-    is_v, is_vn, is_f = keywords == b"v", keywords == b"vn", keywords == b"f"
+    # Plain lists and an int8 code per line: numpy object arrays of two million byte strings
+    # cost more than the parsing itself.
+    kind = np.fromiter((_OBJ_KIND[keyword] for keyword, _ in lines), np.int8, len(lines))
+    is_v, is_vn, is_f = kind == 0, kind == 1, kind == 2
     if not is_f.any():
         raise MeshError(f"{path}: the file has no faces (f lines)")
+    payloads = ([], [], [])
+    for keyword, payload in lines:
+        payloads[_OBJ_KIND[keyword]].append(payload)
 
-    positions, colors = _obj_vertices(payloads[is_v], path)
-    normals = _obj_normals(payloads[is_vn], path)
+    positions, colors = _obj_vertices(payloads[0], path)
+    normals = _obj_normals(payloads[1], path)
     # Relative indices count back from the v / vn lines read before each face line.
     v_before = np.cumsum(is_v)[is_f]
     vn_before = np.cumsum(is_vn)[is_f]
-    corner_v, corner_vn, counts = _obj_faces(payloads[is_f], path)
+    corner_v, corner_vn, counts = _obj_faces(payloads[2], path)
     face_of_corner = np.repeat(np.arange(len(counts)), counts)
 
     v_index = _resolve_obj_indices(corner_v, v_before[face_of_corner], len(positions), face_of_corner,
@@ -464,7 +481,9 @@ def _obj_faces(payloads, path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Raw (1-based or negative, 0 = absent) v and vn index per corner, and corners per face."""
     # Make empty fields explicit ("1//3" -> "1/0/3"): 0 is never a valid OBJ index, so it can
     # stand for "absent" once every corner has its fields in place.
-    text = _EMPTY_INDEX_FIELD.sub(b"/0", _join_lines(payloads))
+    text = _join_lines(payloads)
+    if b"/" in text:
+        text = _EMPTY_INDEX_FIELD.sub(b"/0", text)
     chars = np.frombuffer(text, dtype=np.uint8)
     separator_mask = (chars == ord(" ")) | (chars == ord("/")) | (chars == ord("\n"))
     separators = chars[separator_mask]

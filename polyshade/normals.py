@@ -57,7 +57,13 @@ def face_normals_and_cross(vertices: np.ndarray, triangles: np.ndarray) -> tuple
     cross(v1 - v0, v2 - v0), twice the area-weighted normal.
     """
     v0 = vertices[triangles[:, 0]]
-    cross = np.cross(vertices[triangles[:, 1]] - v0, vertices[triangles[:, 2]] - v0)
+    e1 = vertices[triangles[:, 1]] - v0
+    e2 = vertices[triangles[:, 2]] - v0
+    # By components: the same products and differences as np.cross, several times faster on (m, 3).
+    cross = np.empty_like(e1)
+    cross[:, 0] = e1[:, 1] * e2[:, 2] - e1[:, 2] * e2[:, 1]
+    cross[:, 1] = e1[:, 2] * e2[:, 0] - e1[:, 0] * e2[:, 2]
+    cross[:, 2] = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
     unit, _ = _normalize_rows(cross, 0.0)
     return unit, cross
 
