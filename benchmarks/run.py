@@ -293,9 +293,12 @@ def main(argv=None):
 
     total = time.perf_counter() - t_start
     report["timings"]["total"] = total
-    common.write_json(out / "data" / "results.json", data)
-    write(out / "report.md", summary(cfg, report, parts))
-    log(f"done in {total:.0f} s: {out / 'report.md'}")
+    # A subset of the parts writes its summary and data beside the whole suite's, not over them
+    # (a --parts peers run once replaced the committed report.md with its one section).
+    suffix = "" if set(parts) == set(PARTS) else "_" + "_".join(p for p in PARTS if p in parts)
+    common.write_json(out / "data" / f"results{suffix}.json", data)
+    write(out / f"report{suffix}.md", summary(cfg, report, parts))
+    log(f"done in {total:.0f} s: {out / f'report{suffix}.md'}")
     if report.get("failed"):
         log(f"failed parts: {', '.join(report['failed'])}")
         return 1
