@@ -104,26 +104,20 @@ def _vertex_channels(layout, shading, surface_colors, two_sided, material, light
     the others are left unset and never read), or EVERY_POINT.
     """
     if layout.copy_from >= 0 and layout.copy_from != layout.color:  # gouraud: lit per frame
-        k = shading.positions.shape[0]
-        channels = np.empty((k, layout.size))
-        lit = channels if layout.size == 3 else np.empty((k, 3))
-        illuminate_points(shading.positions, shading.normals, surface_colors, False, material, lights, True,
-                          used_vertices, lit)
-        if lit is not channels:
-            channels[:, 0:3] = lit
-        if layout.normal >= 0:
-            channels[:, layout.normal:layout.normal + 3] = shading.normals
-        if not two_sided:
-            return _readonly(channels), channels
-        back = np.empty((k, layout.size))
-        lit = back if layout.size == 3 else lit
-        illuminate_points(shading.positions, shading.normals, surface_colors, True, material, lights, True,
-                          used_vertices, lit)
-        if lit is not back:
-            back[:, 0:3] = lit
-        if layout.normal >= 0:
-            back[:, layout.normal:layout.normal + 3] = shading.normals
-        return _readonly(channels), _readonly(back)
+        def lit_channels(flip):
+            k = shading.positions.shape[0]
+            channels = np.empty((k, layout.size))
+            lit = channels if layout.size == 3 else np.empty((k, 3))
+            illuminate_points(shading.positions, shading.normals, surface_colors, flip, material, lights, True,
+                              used_vertices, lit)
+            if lit is not channels:
+                channels[:, 0:3] = lit
+            if layout.normal >= 0:
+                channels[:, layout.normal:layout.normal + 3] = shading.normals
+            return _readonly(channels)
+
+        front = lit_channels(False)
+        return front, (lit_channels(True) if two_sided else front)
     key = (id(shading), layout.key)
     channels = _static_channel_cache.get(key)
     if channels is None:
