@@ -1,7 +1,8 @@
 """The edge walker: scanline rasterization of the draw list with incremental interpolation.
 
-One kernel serves every mode. It is generic over the number of interpolated channels C: 0 for
-depth only (none, flat), 3 for Gouraud's RGB intensities, 6 for Phong's normal and position.
+One kernel serves every mode. It is generic over the number of interpolated channels C, in
+threes: 0 for depth only (none, flat), 3 for Gouraud's RGB intensities, 6 for Phong's normal and
+position (more with vertex colours or the normal output).
 
 How a triangle is walked (the classic iterative method, made exact where exactness matters):
 
@@ -94,13 +95,16 @@ def rasterize(screen, fixed, extra_screen, extra_fixed, channels, channels_back,
     depth: (H, W) float64, set to +inf and then the depth of the visible surface; tri_id: (H, W)
     int32, set to -1 and then the draw-list index of the visible triangle (each band initialises
     its own rows: no separate pass over the frame); gbuf: (H, W, C) float64, C a multiple of 3 (what
-    the pipeline interpolates is 3-vectors), gets the interpolated channels of the visible triangle (untouched where tri_id is -1). counters: (n_bands, 2) int64:
-    samples covered, samples that passed the depth test, per band.
+    the pipeline interpolates is 3-vectors), gets the interpolated channels of the visible triangle
+    (untouched where tri_id is -1). counters: (n_bands, 2) int64: samples covered, samples that
+    passed the depth test, per band.
 
     Each span is walked once for depth (and 1/w), then once per group of three channels over the
     pixels it won: every interpolated quantity then lives in a register, where one loop over all
-    channels kept them in memory and reloaded them after every store. Counts are kept per band in
-    locals and stored once, because neighbouring bands' counters share a cache line.
+    channels kept them in memory and reloaded them after every store. A triangle's rows are one
+    loop, written out here rather than in a function called per triangle (the call, with its 30
+    arguments, cost as much as the pixels of a small triangle). Counts are kept per band in locals
+    and stored once, because neighbouring bands' counters share a cache line.
     """
     height, width = depth.shape
     n_channels = gbuf.shape[2]
