@@ -6,12 +6,13 @@ The visibility pass (rasterize's `visibility_pass`) walks the draw list twice: d
 first, then the channels of the visible fragments only. Without it the channels of every fragment
 that passes the depth test are written, and overwritten by every nearer one. The pipeline switches
 it on when its estimate of the depth complexity (the drawn faces' summed screen area over their
-bounding box's, from the classifier) exceeds pipeline.VISIBILITY_PASS_DEPTH_COMPLEXITY.
+bounding box's, from the classifier) exceeds pipeline.VISIBILITY_PASS_DEPTH_COMPLEXITY, unless the
+faces get farther along the draw order (then the depth test already rejects what is hidden).
 
 Scenes: N layers drawn back to front (every layer overwrites: the worst case for writing the
 channels forward) and front to back (the depth test rejects every later layer: the best case), and
 icospheres (overdraw about 1). Each scene is rendered by render_frame into the 8-bit framebuffer
-with the pass forced off and forced on, interleaved (off on off on ...); the images are checked
+with the pass forced off and forced on (pipeline.VISIBILITY_PASS), interleaved (off on off on ...); the images are checked
 identical. Reported: median frame and raster-stage times, their ratio, the estimate and the
 measured overdraw. Writes benchmarks/results/visibility.md.
 """
@@ -47,14 +48,14 @@ def measure(mesh, scene, threads, repeats):
     """{False: (frame s, raster s), True: ...} medians, the last frame's stats, and whether the images match."""
     from polyshade import pipeline
 
-    saved = pipeline.VISIBILITY_PASS_DEPTH_COMPLEXITY
+    saved = pipeline.VISIBILITY_PASS
     frames = {False: [], True: []}
     images = {}
     stats = None
     try:
         for i in range(repeats + 1):
             for forced in (False, True):
-                pipeline.VISIBILITY_PASS_DEPTH_COMPLEXITY = -1.0 if forced else float("inf")
+                pipeline.VISIBILITY_PASS = "always" if forced else "never"
                 t0 = time.perf_counter()
                 frame = pipeline.render_frame(mesh, scene, threads=threads, output="uint8")
                 wall = time.perf_counter() - t0
@@ -64,7 +65,7 @@ def measure(mesh, scene, threads, repeats):
                 images[forced] = frame.image
                 stats = frame.stats
     finally:
-        pipeline.VISIBILITY_PASS_DEPTH_COMPLEXITY = saved
+        pipeline.VISIBILITY_PASS = saved
     medians = {k: (common.median([w for w, _ in v]), common.median([r for _, r in v])) for k, v in frames.items()}
     return medians, stats, bool(np.array_equal(images[False], images[True]))
 
@@ -87,7 +88,7 @@ def main(argv=None):
             scene = common.make_scene(mode, width, height)
             medians, stats, same = measure(mesh, scene, args.threads, args.repeats)
             (off, off_raster), (on, on_raster) = medians[False], medians[True]
-            chosen = stats["depth_complexity_estimate"] > pipeline.VISIBILITY_PASS_DEPTH_COMPLEXITY
+            chosen = pipeline.render_frame(mesh, scene, threads=args.threads, output="uint8").stats["visibility_pass"]
             rows.append([label, mode, f"{stats['depth_complexity_estimate']:.2f}", f"{stats['overdraw']:.2f}",
                          f"{off * 1e3:.1f}", f"{on * 1e3:.1f}", f"**{on / off:.2f}**",
                          f"{off_raster * 1e3:.1f}", f"{on_raster * 1e3:.1f}", "on" if chosen else "off",

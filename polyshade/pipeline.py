@@ -151,9 +151,13 @@ AOVS = ("normal",)
 
 # Above this estimated depth complexity (the drawn faces' summed screen area over their bounding
 # box's) the edge walker first resolves visibility and then interpolates the channels of visible
-# fragments only, instead of writing them for every fragment that passes the depth test.
-# benchmarks/results/visibility.md measures where that starts to pay.
+# fragments only, instead of writing them for every fragment that passes the depth test, unless
+# the faces come front to back (_drawn_front_to_back). benchmarks/results/visibility.md measures
+# where that starts to pay.
 VISIBILITY_PASS_DEPTH_COMPLEXITY = 2.5
+# "auto" decides per frame as above; "always" / "never" force it (benchmarks.visibility compares them).
+VISIBILITY_PASS = "auto"
+CLASSIFY_CHUNKS = 16
 
 
 def _depth_complexity(chunk_extent):
@@ -167,6 +171,20 @@ def _depth_complexity(chunk_extent):
     cols = box[:, clip_kernels.EXTENT_COL1].max() - box[:, clip_kernels.EXTENT_COL0].min()
     rows = box[:, clip_kernels.EXTENT_ROW1].max() - box[:, clip_kernels.EXTENT_ROW0].min()
     return area / (cols * rows)
+
+
+def _drawn_front_to_back(chunk_counts, chunk_extent):
+    """Whether the faces to draw get farther along the draw order: the mean depth of the later half of
+    them (by classify_triangles' chunks) exceeds the earlier half's. Then the depth test already
+    rejects most hidden fragments before their channels are written, and a visibility sweep only
+    adds a walk (measured 1.15-1.3 times slower on layers drawn front to back)."""
+    drawn = chunk_counts[:, clip_kernels.ST_DRAW].astype(np.float64)
+    depth = chunk_extent[:, clip_kernels.EXTENT_DEPTH]
+    half = len(drawn) // 2
+    early, late = drawn[:half].sum(), drawn[half:].sum()
+    if early == 0 or late == 0:
+        return False
+    return bool(depth[half:].sum() / late > depth[:half].sum() / early)
 
 
 # The clipped-face list of a frame that clips nothing.
@@ -232,10 +250,12 @@ def _render(mesh, scene, aovs, quantized):
     n_faces = triangles.shape[0]
     status = np.empty(n_faces, np.int8)
     facing = np.empty(n_faces, np.int8)
-    n_chunks = max(1, min(4 * numba.get_num_threads(), n_faces))
+    # A fixed number of chunks (enough to balance two to eight threads), so that the overdraw
+    # estimate and the visibility-pass decision do not depend on the thread count.
+    n_chunks = max(1, min(CLASSIFY_CHUNKS, n_faces))
     chunk_counts = np.empty((n_chunks, clip_kernels.COUNT_STRIDE), np.int64)
     chunk_extent = np.empty((n_chunks, clip_kernels.COUNT_STRIDE))
-    clip_kernels.classify_triangles(clip, fixed, outcode, triangles, cull_back, width, height, n_chunks,
+    clip_kernels.classify_triangles(clip, screen, fixed, outcode, triangles, cull_back, width, height, n_chunks,
                                     status, facing, chunk_counts, chunk_extent)
     n_status = chunk_counts[:, :clip_kernels.N_STATUS].sum(axis=0)
     n_clip = int(n_status[clip_kernels.ST_CLIP])
@@ -285,7 +305,11 @@ def _render(mesh, scene, aovs, quantized):
 
     # 4. raster stage.
     depth_complexity = _depth_complexity(chunk_extent)
-    visibility_pass = n_channels > 0 and depth_complexity > VISIBILITY_PASS_DEPTH_COMPLEXITY
+    if VISIBILITY_PASS == "auto":
+        visibility_pass = (n_channels > 0 and depth_complexity > VISIBILITY_PASS_DEPTH_COMPLEXITY
+                           and not _drawn_front_to_back(chunk_counts, chunk_extent))
+    else:
+        visibility_pass = n_channels > 0 and VISIBILITY_PASS == "always"
     n_bands = max(1, min(numba.get_num_threads(), height))
     depth = np.empty((height, width))
     tri_id, gbuf = _scratch_buffers(height, width, n_channels)

@@ -271,3 +271,20 @@ def test_a_later_frame_leaves_an_earlier_frames_arrays_alone(sphere):
     for name, value in kept.items():
         assert np.array_equal(getattr(first, name), value), name
 
+
+
+@pytest.mark.parametrize("order, expected", [("back_to_front", True), ("front_to_back", False)])
+def test_visibility_pass_is_chosen_for_overdraw_drawn_back_to_front(order, expected):
+    """The pass pays when nearer layers come later (each overwrites), not when the depth test
+    already rejects them; either way the image is the same."""
+    zs = np.linspace(-1.5, 0.0, 8)          # z = 0 is the nearest layer
+    if order == "front_to_back":
+        zs = zs[::-1]
+    vertices = np.concatenate([[[-1, -1, z], [1, -1, z], [1, 1, z], [-1, 1, z]] for z in zs]).astype(float)
+    triangles = np.concatenate([[[4 * k, 4 * k + 1, 4 * k + 2], [4 * k, 4 * k + 2, 4 * k + 3]] for k in range(8)])
+    mesh = Mesh.from_arrays(vertices, triangles)   # squares facing the eye on +z, overlapping on screen
+    frame = render_frame(mesh, _scene("phong"), output="uint8")
+    assert frame.stats["depth_complexity_estimate"] > 2.5
+    assert frame.stats["visibility_pass"] is expected
+    for threads in (1, 2):
+        assert render_frame(mesh, _scene("phong"), threads=threads).stats["visibility_pass"] is expected

@@ -130,10 +130,11 @@ EXTENT_COL0 = 1       # bounding box of the pixel centres they may cover: column
 EXTENT_COL1 = 2
 EXTENT_ROW0 = 3       # rows [row0, row1)
 EXTENT_ROW1 = 4
+EXTENT_DEPTH = 5      # summed z_ndc of their first corners (with the ST_DRAW count: the mean depth)
 
 
 @njit(cache=True, parallel=True)
-def classify_triangles(clip, fixed, outcode, triangles, cull_back, width, height, n_chunks, status, facing,
+def classify_triangles(clip, screen, fixed, outcode, triangles, cull_back, width, height, n_chunks, status, facing,
                        chunk_counts, chunk_extent):
     """Decide per triangle: outside, back-face culled, edge-on, no pixel, drawn, or clipped.
 
@@ -141,8 +142,10 @@ def classify_triangles(clip, fixed, outcode, triangles, cull_back, width, height
     facing: (m,) int8 output, +1 front, -1 back (kept for two-sided lighting). The faces are split
     into n_chunks contiguous chunks; chunk_counts: (n_chunks, COUNT_STRIDE) int64 output, row c
     holding how many faces of chunk c got each status (columns ST_*); chunk_extent: (n_chunks,
-    COUNT_STRIDE) float64 output, the screen area and bounding box (EXTENT_*) of its ST_DRAW faces,
-    from which the pipeline estimates the overdraw before drawing (an empty box has col0 >= col1).
+    COUNT_STRIDE) float64 output, the screen area, bounding box and summed depth (EXTENT_*) of its
+    ST_DRAW faces, from which the pipeline estimates the overdraw, and whether the faces come
+    nearer or farther along the draw order, before drawing (an empty box has col0 >= col1).
+    screen: (k, 4) project_vertices' screen positions (column 2: z_ndc).
 
     Facing, as OpenGL decides it: for a triangle drawn as it is, from the signed area of its
     snapped screen corners (exact integers; clockwise in the y-down image = counter-clockwise in
@@ -156,6 +159,7 @@ def classify_triangles(clip, fixed, outcode, triangles, cull_back, width, height
         for s in range(N_STATUS):
             chunk_counts[chunk, s] = 0
         area = 0.0
+        depth_sum = 0.0
         box_col0 = width
         box_col1 = 0
         box_row0 = height
@@ -204,6 +208,7 @@ def classify_triangles(clip, fixed, outcode, triangles, cull_back, width, height
                     else:
                         s = ST_DRAW
                         area += abs(area2)
+                        depth_sum += screen[a, 2]
                         box_col0 = min(box_col0, col0)
                         box_col1 = max(box_col1, col1)
                         box_row0 = min(box_row0, row0)
@@ -215,6 +220,7 @@ def classify_triangles(clip, fixed, outcode, triangles, cull_back, width, height
         chunk_extent[chunk, EXTENT_COL1] = box_col1
         chunk_extent[chunk, EXTENT_ROW0] = box_row0
         chunk_extent[chunk, EXTENT_ROW1] = box_row1
+        chunk_extent[chunk, EXTENT_DEPTH] = depth_sum
 
 
 @njit(cache=True)
