@@ -177,7 +177,7 @@ def _drawn_front_to_back(chunk_counts, chunk_extent):
     """Whether the faces to draw get farther along the draw order: the mean depth of the later half of
     them (by classify_triangles' chunks) exceeds the earlier half's. Then the depth test already
     rejects most hidden fragments before their channels are written, and a visibility sweep only
-    adds a walk (measured 1.15-1.3 times slower on layers drawn front to back)."""
+    adds a walk (measured 1.04-1.3 times slower on layers drawn front to back)."""
     drawn = chunk_counts[:, clip_kernels.ST_DRAW].astype(np.float64)
     depth = chunk_extent[:, clip_kernels.EXTENT_DEPTH]
     half = len(drawn) // 2
