@@ -387,6 +387,42 @@ def test_welding_exact_positions_including_negative_zero():
     np.testing.assert_array_equal(mesh.position_ids, [0, 1, 2, 0, 3])
 
 
+def _closed_by_definition(triangles):
+    """is_closed's definition, spelled out: ignoring degenerate faces, no directed edge occurs twice
+    and every directed edge's reverse occurs."""
+    edges = [(t[i], t[(i + 1) % 3]) for t in triangles if len(set(t)) == 3 for i in range(3)]
+    if not edges:
+        return False
+    counted = {}
+    for edge in edges:
+        counted[edge] = counted.get(edge, 0) + 1
+    return all(n == 1 for n in counted.values()) and all((b, a) in counted for a, b in counted)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_closed_agrees_with_its_definition_on_perturbed_meshes(seed):
+    from polyshade.primitives import cube, icosphere, torus
+
+    rng = np.random.default_rng(seed)
+    for triangles in (icosphere(2)[1], cube()[1], torus(1.0, 0.3, 12, 6)[1]):
+        for trial in range(40):
+            t = np.array(triangles)
+            kind = trial % 6
+            if kind == 0:
+                t = t[rng.permutation(len(t))[:len(t) - int(rng.integers(0, 2))]]   # maybe a hole
+            elif kind == 1:
+                i = rng.integers(len(t))
+                t[i] = t[i, [0, 2, 1]]                                              # one face flipped
+            elif kind == 2:
+                t = np.concatenate([t, t[rng.integers(len(t))][None]])              # a face twice
+            elif kind == 3:
+                t = np.concatenate([t, t[:1, [0, 2, 1]], t[:1]])                    # a fin, both sides
+            elif kind == 4:
+                t = np.concatenate([t, [[t[0, 0], t[0, 0], t[0, 1]]]])              # a degenerate face
+            mesh = Mesh.from_arrays(np.random.default_rng(1).normal(size=(t.max() + 1, 3)), t)
+            assert mesh.closed == _closed_by_definition(t.tolist()), (seed, trial)
+
+
 def test_closed_requires_opposite_directions():
     tet = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]], float)
     good = [[0, 2, 1], [0, 1, 3], [1, 2, 3], [0, 3, 2]]
