@@ -85,18 +85,26 @@ def time_vs_error(rows, size, path):
                     for xi, yi, r in zip(x, y, pts):
                         ax.annotate(short_count(r["triangles"]), (xi, yi), fontsize=5.5, color=COLORS[mode],
                                     xytext=(2, 2), textcoords="offset points")
-            ax.set_xscale("log")
-            if logy:
-                ax.set_yscale("log")
-            ax.grid(True, which="both", alpha=0.25)
-            ax.set_xlabel("median frame time (ms)")
-            ax.set_ylabel(ylabel)
-            if row_i == 0:
-                ax.set_title(f"{surface} ({family}) {size[0]}x{size[1]}")
-            if col == 0 and row_i == 0:
-                ax.legend(loc="best")
+            _style_panel(ax, "median frame time (ms)", ylabel, logy,
+                         f"{surface} ({family}) {size[0]}x{size[1]}" if row_i == 0 else None,
+                         legend=col == 0 and row_i == 0)
     fig.suptitle("Error against frame time (labels: triangle count)", fontsize=10)
     return _save(fig, path)
+
+
+def _style_panel(ax, xlabel, ylabel, logy, title, legend):
+    """One panel of the per-surface grids: log x (and y), grid, labels, title on the top row,
+    legend in the first panel."""
+    ax.set_xscale("log")
+    if logy:
+        ax.set_yscale("log")
+    ax.grid(True, which="both", alpha=0.25)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    if title:
+        ax.set_title(title)
+    if legend:
+        ax.legend(loc="best")
 
 
 def highlight_mach(rows, size, path):
@@ -114,15 +122,9 @@ def highlight_mach(rows, size, path):
                 if pts:
                     ax.plot([r["triangles"] for r in pts], [r[key] for r in pts], marker=MARKERS[mode],
                             color=COLORS[mode], ms=4, lw=1, label=mode)
-            ax.set_xscale("log")
-            ax.set_yscale("log")
-            ax.grid(True, which="both", alpha=0.25)
-            ax.set_xlabel("triangles")
-            ax.set_ylabel(ylabel)
-            if row_i == 0:
-                ax.set_title(f"{surface} ({family}) {size[0]}x{size[1]}")
-            if col == 0 and row_i == 0:
-                ax.legend()
+            _style_panel(ax, "triangles", ylabel, True,
+                         f"{surface} ({family}) {size[0]}x{size[1]}" if row_i == 0 else None,
+                         legend=col == 0 and row_i == 0)
     return _save(fig, path)
 
 
