@@ -78,6 +78,6 @@ def encode_aov(name, frame, path):
         buf = io.BytesIO()
         np.save(buf, array)
         return buf.getvalue()
-    import imageio.v3 as iio
+    from .png import encode_png
 
-    return iio.imwrite("<bytes>", array, extension=".png")
+    return encode_png(array)

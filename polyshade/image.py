@@ -10,7 +10,8 @@ import numpy as np
 
 from .errors import OutputError
 
-# Formats written through imageio, by file extension; .npy is written by numpy.
+# Image formats by file extension: PNG is encoded by polyshade.png (why: see there), the others
+# through imageio; .npy is written by numpy.
 IMAGE_EXTENSIONS = {".png": "PNG", ".jpg": "JPEG", ".jpeg": "JPEG", ".bmp": "BMP", ".tif": "TIFF", ".tiff": "TIFF"}
 FLOAT_EXTENSIONS = {".npy"}
 ALPHA_EXTENSIONS = {".png", ".tif", ".tiff", ".npy"}
@@ -53,7 +54,7 @@ def to_output(intensity, coverage, *, alpha=False, float_output=False, srgb=Fals
 
 
 def output_kind(path):
-    """'float' for .npy, 'image' for the extensions imageio writes; OutputError otherwise."""
+    """'float' for .npy, 'image' for the image formats (IMAGE_EXTENSIONS); OutputError otherwise."""
     ext = os.path.splitext(str(path))[1].lower()
     if ext in FLOAT_EXTENSIONS:
         return "float"
@@ -89,14 +90,18 @@ def encode(image, path):
         buf = io.BytesIO()
         np.save(buf, np.asarray(image))
         return buf.getvalue()
-    import imageio.v3 as iio
-
     ext = os.path.splitext(str(path))[1].lower()
     image = np.asarray(image)
     if image.dtype != np.uint8:
         raise OutputError(f"{path}: {ext} needs an 8-bit image; write float output as .npy")
     if image.ndim == 3 and image.shape[2] == 4 and ext not in ALPHA_EXTENSIONS:
         raise OutputError(f"{path}: {ext} cannot store an alpha channel; use .png or .tif")
+    if ext == ".png":
+        from .png import encode_png
+
+        return encode_png(image)
+    import imageio.v3 as iio
+
     # TIFF through Pillow: imageio's fallback (its bundled legacy tifffile, used when the tifffile
     # package is absent) calls ndarray.tostring, which numpy 2 removed, and fails on every image.
     plugin = "pillow" if IMAGE_EXTENSIONS[ext] == "TIFF" else None

@@ -204,21 +204,25 @@ def test_check_writable(tmp_path):
 # Atomic writing
 
 
+@pytest.mark.parametrize("ext", [".png", ".jpg"])  # polyshade.png's encoder, imageio's
 @pytest.mark.parametrize("error", [OutputError, RuntimeError])
-def test_failing_encode_leaves_nothing(tmp_path, monkeypatch, error):
+def test_failing_encode_leaves_nothing(tmp_path, monkeypatch, error, ext):
     import imageio.v3 as imageio_v3
+
+    import polyshade.png
 
     def broken(*args, **kwargs):
         raise error("encoder exploded")
 
     monkeypatch.setattr(imageio_v3, "imwrite", broken)
-    (tmp_path / "old.png").write_bytes(b"previous")
+    monkeypatch.setattr(polyshade.png, "encode_png", broken)
+    (tmp_path / f"old{ext}").write_bytes(b"previous")
     with pytest.raises(error, match="exploded"):
-        write_image(tmp_path / "out.png", _test_image())
+        write_image(tmp_path / f"out{ext}", _test_image())
     with pytest.raises(error, match="exploded"):
-        write_image(tmp_path / "old.png", _test_image())
-    assert sorted(os.listdir(tmp_path)) == ["old.png"]  # no output, no temporary file
-    assert (tmp_path / "old.png").read_bytes() == b"previous"
+        write_image(tmp_path / f"old{ext}", _test_image())
+    assert sorted(os.listdir(tmp_path)) == [f"old{ext}"]  # no output, no temporary file
+    assert (tmp_path / f"old{ext}").read_bytes() == b"previous"
 
 
 def test_failing_file_write_leaves_no_temp_file(tmp_path, monkeypatch):

@@ -122,9 +122,10 @@ def heat_map(image, reference, coverage, reference_coverage, scale):
 
 
 def encode_png(image) -> bytes:
-    import imageio.v3 as iio
+    """PNG bytes for the page: zlib level 1, because the explorer re-encodes on every change."""
+    from polyshade.png import encode_png as encode
 
-    return iio.imwrite("<bytes>", np.ascontiguousarray(image), extension=".png", compress_level=1)
+    return encode(image, compression_level=1)
 
 
 def _figures(error) -> dict:
