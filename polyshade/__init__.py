@@ -7,7 +7,7 @@
     polyshade.write_image("model.png", image)
 
 The rendering contract is SPEC.md (camera, fill rule, clipping, normals, illumination, output).
-Heavy modules (numpy, numba, trimesh) load on first use, so importing polyshade is cheap.
+Heavy modules (numpy, numba) load on first use, so importing polyshade is cheap.
 """
 from importlib import import_module
 

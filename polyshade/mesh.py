@@ -1,20 +1,23 @@
-"""Loading OBJ and PLY files into a :class:`Mesh`, with the fixes for what trimesh reads wrongly.
+"""Loading OBJ and PLY files into a :class:`Mesh`, natively: neither format goes through trimesh.
 
 The Mesh holds the geometry exactly as the file describes it: positions in world space, polygons
 fan-triangulated from their first vertex, (0,1,2), (0,2,3), ..., faces in file order (SPEC.md).
 
 How each format is read, and why:
 
-PLY goes through trimesh's PLY reader (``trimesh.exchange.ply.load_ply``, what ``trimesh.load``
-dispatches to). We take its decoded elements (``metadata["_ply_raw"]``) rather than the Trimesh it
-would build, because:
+PLY is read by polyshade.ply (numpy only, one structured dtype per run of equal-size rows; see
+its docstring); trimesh is not imported at runtime. It used to go through trimesh's PLY reader,
+which cost too much and read files wrongly:
 
+- importing trimesh takes 0.2-0.5 s, of a process whose whole budget (load a 70k-face mesh, render,
+  write a PNG) is 0.6 s, and its ascii parsing takes seconds for a million faces;
 - a file with only ``element tristrips`` (cow.ply) becomes an empty mesh (0 faces, and through
   ``trimesh.load(force="mesh")`` even 0 vertices) without any warning: we decode the strips;
 - quads are split as (0,1,2), (2,3,0) and reordered (all first halves, then all second halves):
-  we fan-triangulate the face lists ourselves in file order;
+  we fan-triangulate the face lists in file order;
 - a binary file whose faces have different sizes is read with the first face's size for every
-  face; when the byte count happens to match it would be silently wrong: we check every count.
+  face, silently wrong when the byte count happens to match: we check every row's count and read
+  faces of different sizes correctly.
 
 OBJ is parsed here (vectorized, no per-face Python loop), not by trimesh, because trimesh 5.2.4's
 OBJ reader cannot be repaired from its output:
@@ -36,8 +39,6 @@ do not affect the geometry and are not read; objects and groups are concatenated
 
 from __future__ import annotations
 
-import contextlib
-import logging
 import os
 import re
 import warnings
@@ -48,6 +49,7 @@ import numpy as np
 
 from polyshade.camera import MAX_COORDINATE
 from polyshade.errors import MeshError
+from polyshade.ply import read_ply
 
 SUPPORTED_EXTENSIONS = (".obj", ".ply")
 _MAX_INDEX = np.iinfo(np.int32).max
@@ -282,6 +284,15 @@ def fan_triangulate(indices: np.ndarray, counts: np.ndarray) -> np.ndarray:
     Returns (sum(counts - 2), 3) int64.
     """
     counts = np.asarray(counts, dtype=np.int64)
+    if len(counts) and np.all(counts == counts[0]):
+        # All polygons of one size (only triangles, only quads): three strided copies instead of
+        # the gathers below, several times faster on a million faces.
+        corners = np.asarray(indices).reshape(len(counts), int(counts[0]))
+        fans = np.empty((len(counts), int(counts[0]) - 2, 3), dtype=np.int64)
+        fans[:, :, 0] = corners[:, :1]
+        fans[:, :, 1] = corners[:, 1:-1]
+        fans[:, :, 2] = corners[:, 2:]
+        return fans.reshape(-1, 3)
     starts = np.zeros(len(counts), dtype=np.int64)
     np.cumsum(counts[:-1], out=starts[1:])
     per_polygon = counts - 2
@@ -316,20 +327,6 @@ def decode_tristrips(strip_indices: np.ndarray) -> np.ndarray:
     first = np.where(odd, s[i + 1], s[i])
     second = np.where(odd, s[i], s[i + 1])
     return np.stack([first, second, s[i + 2]], axis=1)
-
-
-@contextlib.contextmanager
-def _quiet_trimesh():
-    """Keep trimesh's log records and numpy's parser warnings away from the user during a load."""
-    logger = logging.getLogger("trimesh")
-    previous = logger.level
-    logger.setLevel(logging.CRITICAL + 1)
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            yield
-    finally:
-        logger.setLevel(previous)
 
 
 # ---- OBJ
@@ -531,126 +528,3 @@ def _resolve_obj_indices(raw, defined_before, total, face_of_corner, what, path)
                         f"which does not exist ({int(defined_before[corner])} defined before that face, "
                         f"{total} in the file)")
     return index
-
-
-# ---- PLY
-
-
-def read_ply(data: bytes, path: str) -> dict:
-    """Parse PLY bytes (ascii, binary LE/BE) into from_arrays keyword arguments, via trimesh's reader."""
-    import io
-
-    from trimesh.exchange.ply import load_ply
-
-    if not data.startswith(b"ply"):
-        raise MeshError(f"{path}: not a PLY file (it does not start with 'ply')")
-    try:
-        with _quiet_trimesh():
-            loaded = load_ply(io.BytesIO(data))
-        elements = loaded["metadata"]["_ply_raw"]
-    except MeshError:
-        raise
-    except Exception as exc:
-        detail = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise MeshError(f"{path}: malformed or truncated PLY ({detail})") from None
-    for name, element in elements.items():
-        if element.get("length", 0) and element.get("data") is None:
-            raise MeshError(f"{path}: malformed or truncated PLY (element {name!r} could not be read)")
-
-    vertex = elements.get("vertex")
-    if vertex is None or not vertex["length"]:
-        raise MeshError(f"{path}: the file has no vertices")
-    positions = _ply_columns(vertex, ("x", "y", "z"), path)
-    if positions is None:
-        raise MeshError(f"{path}: the vertex element has no x y z properties")
-    n = vertex["length"]
-    if len(positions) != n:
-        raise MeshError(f"{path}: malformed or truncated PLY ({len(positions)} of {n} vertices read)")
-    normals = _ply_columns(vertex, ("nx", "ny", "nz"), path)
-    colors = _ply_colors(vertex, path)
-
-    # Faces and strips in the order of their elements in the file.
-    pieces = []
-    sizes = {}
-    for name, element in elements.items():
-        if name == "face" and element["length"]:
-            indices, counts = _ply_face_lists(element, path)
-            if np.any(counts < 3):
-                face = int(np.flatnonzero(counts < 3)[0])
-                raise MeshError(f"{path}: face {face + 1} has {int(counts[face])} vertices; a face needs at least 3")
-            pieces.append(fan_triangulate(indices, counts))
-            for corners, number in polygon_histogram(counts).items():
-                sizes[corners] = sizes.get(corners, 0) + number
-        elif name == "tristrips" and element["length"]:
-            indices, _ = _ply_face_lists(element, path)
-            pieces.append(decode_tristrips(indices))
-            sizes["strips"] = sizes.get("strips", 0) + int(element["length"])
-    triangles = np.concatenate(pieces) if pieces else np.zeros((0, 3), dtype=np.int64)
-    if len(triangles) == 0:
-        raise MeshError(f"{path}: the file has no faces (no face or tristrips element with polygons)")
-    return dict(vertices=positions, triangles=triangles, file_normals=normals, vertex_colors=colors,
-                polygon_sizes=sizes)
-
-
-def _ply_property(element, name):
-    """One scalar property of a decoded element as a 1-D array, or None; handles both trimesh layouts.
-
-    trimesh gives binary elements as a structured array and ascii ones as a dict of (n,1) columns.
-    """
-    data = element["data"]
-    if isinstance(data, dict):
-        return None if name not in data else np.asarray(data[name]).reshape(-1)
-    if data.dtype.names and name in data.dtype.names:
-        return data[name]
-    return None
-
-
-def _ply_columns(element, names, path):
-    columns = [_ply_property(element, name) for name in names]
-    if any(c is None for c in columns):
-        return None
-    try:
-        return np.column_stack([np.asarray(c, dtype=np.float64) for c in columns])
-    except Exception:
-        raise MeshError(f"{path}: malformed PLY ({'/'.join(names)} could not be read)") from None
-
-
-def _ply_colors(vertex, path):
-    """Vertex colours (n,3) float64 in [0,1] from red green blue (or diffuse_*), or None."""
-    for names in (("red", "green", "blue"), ("diffuse_red", "diffuse_green", "diffuse_blue")):
-        if all(name in vertex["properties"] for name in names):
-            dtype = np.dtype(vertex["properties"][names[0]].split(",")[0])
-            colors = _ply_columns(vertex, names, path)
-            if colors is None:
-                return None
-            if np.issubdtype(dtype, np.integer):
-                colors = colors / float(np.iinfo(dtype).max)  # uchar 255 -> 1.0
-            if not np.all(np.isfinite(colors) & (colors >= 0.0) & (colors <= 1.0)):
-                raise MeshError(f"{path}: vertex colours are not within [0, 1]")
-            return colors
-    return None
-
-
-def _ply_face_lists(element, path) -> tuple[np.ndarray, np.ndarray]:
-    """(flat indices (sum counts,) int64, counts (p,) int64) of a face-like element's index list."""
-    names = [n for n in ("vertex_indices", "vertex_index") if n in element["properties"]]
-    if not names:
-        raise MeshError(f"{path}: the {element.get('name', 'face')} element has no vertex_indices list")
-    name = names[0]
-    data = element["data"]
-    if isinstance(data, dict):  # ascii
-        lists = data[name]
-        if lists.dtype == object:  # rows of different lengths
-            parts = [np.asarray(row, dtype=np.int64).reshape(-1) for row in lists]
-            counts = np.array([len(p) for p in parts], dtype=np.int64)
-            return np.concatenate(parts), counts
-        lists = np.asarray(lists, dtype=np.int64).reshape(len(lists), -1)
-        return lists.reshape(-1), np.full(len(lists), lists.shape[1], dtype=np.int64)
-    # binary: trimesh sized every list by the first one; check each row's own count agrees,
-    # otherwise the rows were read at the wrong offsets.
-    lists = data[name]["f1"].reshape(len(data), -1)
-    counts = data[name]["f0"].astype(np.int64)
-    if np.any(counts != lists.shape[1]):
-        raise MeshError(f"{path}: binary PLY with lists of different lengths ({int(counts.min())} to "
-                        f"{int(counts.max())} indices per face) cannot be read; convert it with triangles only")
-    return lists.astype(np.int64).reshape(-1), counts

@@ -266,12 +266,13 @@ def test_ply_ascii_mixed_polygon_sizes(tmp_path):
     np.testing.assert_array_equal(mesh.triangles, [[0, 1, 2], [0, 2, 3], [0, 3, 4], [1, 2, 3]])
 
 
-def test_ply_binary_mixed_sizes_misread_by_trimesh_is_an_error(tmp_path):
+@pytest.mark.parametrize("fmt", ["binary_little_endian", "binary_big_endian"])
+def test_ply_binary_mixed_sizes_misread_by_trimesh_are_read(tmp_path, fmt):
     # quad, triangle, pentagon: 17 + 13 + 21 bytes == 3 * 17, so trimesh reads three "quads" silently
     faces = [(0, 1, 2, 3), (0, 1, 2), (0, 1, 2, 3, 4)]
-    path = write(tmp_path, "m.ply", ply_bytes("binary_little_endian", SQUARE, faces))
-    with pytest.raises(MeshError, match="different lengths"):
-        load_mesh(path)
+    mesh = load_mesh(write(tmp_path, "m.ply", ply_bytes(fmt, SQUARE, faces)))
+    np.testing.assert_array_equal(mesh.triangles, [[0, 1, 2], [0, 2, 3], [0, 1, 2], [0, 1, 2], [0, 2, 3], [0, 3, 4]])
+    assert mesh.polygon_sizes == {3: 1, 4: 1, 5: 1}
 
 
 def test_tristrip_decoding_alternates_winding_and_restarts():
@@ -282,6 +283,17 @@ def test_tristrip_decoding_alternates_winding_and_restarts():
 def test_fan_triangulate():
     np.testing.assert_array_equal(fan_triangulate(np.array([5, 6, 7, 1, 2, 3, 4, 9]), np.array([3, 5])),
                                   [[5, 6, 7], [1, 2, 3], [1, 3, 4], [1, 4, 9]])
+
+
+@pytest.mark.parametrize("corners", [3, 4, 7])
+def test_fan_triangulate_polygons_of_one_size_as_mixed_ones(corners):
+    """Polygons all of one size take a shortcut; it must give what the general path gives."""
+    indices = np.random.default_rng(corners).integers(0, 50, 10 * corners)
+    one_size = fan_triangulate(indices, np.full(10, corners))
+    # one more polygon of another size sends the same polygons through the general path
+    mixed = fan_triangulate(np.append(indices, [1, 2, 3, 4, 5, 6]), np.append(np.full(10, corners), 6))
+    np.testing.assert_array_equal(one_size, mixed[:len(one_size)])
+    assert one_size.dtype == np.int64 and one_size.shape == (10 * (corners - 2), 3)
 
 
 # ---- errors
