@@ -8,8 +8,9 @@ import time
 import weakref
 from dataclasses import dataclass, field
 
-import numba
 import numpy as np
+
+from . import workers
 
 from .camera import view_projection
 from .errors import MeshError, SceneError
@@ -211,15 +212,8 @@ def render_frame(mesh, scene, threads=None, aovs=(), output="float"):
         raise SceneError(f"unknown output {sorted(unknown)[0]!r}; choose from {', '.join(AOVS)}")
     if scene.vertex_colors and mesh.vertex_colors is None:
         raise MeshError(f"{mesh.path}: the mesh has no vertex colours (vertex_colors needs them)")
-    if threads is None:
+    with workers.threads(threads):  # this frame only, this calling thread only
         return _render(mesh, scene, aovs, quantized)
-    # The thread count is Numba's (per calling thread) setting: set it for this frame only.
-    previous = numba.get_num_threads()
-    numba.set_num_threads(int(threads))
-    try:
-        return _render(mesh, scene, aovs, quantized)
-    finally:
-        numba.set_num_threads(previous)
 
 
 def _render(mesh, scene, aovs, quantized):
@@ -310,7 +304,7 @@ def _render(mesh, scene, aovs, quantized):
                            and not _drawn_front_to_back(chunk_counts, chunk_extent))
     else:
         visibility_pass = n_channels > 0 and VISIBILITY_PASS == "always"
-    n_bands = max(1, min(numba.get_num_threads(), height))
+    n_bands = max(1, min(workers.current_threads(), height))
     depth = np.empty((height, width))
     tri_id, gbuf = _scratch_buffers(height, width, n_channels)
     counters = np.zeros((n_bands, 2), np.int64)
@@ -367,7 +361,7 @@ def _render(mesh, scene, aovs, quantized):
         "overdraw": float(counters[:, 0].sum() / covered) if covered else 0.0,
         "depth_complexity_estimate": round(depth_complexity, 3),
         "visibility_pass": bool(visibility_pass),
-        "threads": int(numba.get_num_threads()),
+        "threads": workers.current_threads(),
         "seconds": timer.seconds,
     }
     if quantized:

@@ -229,12 +229,13 @@ def test_uint8_framebuffer_equals_quantised_intensity(sphere, mode, extra):
 
 
 def test_threads_apply_to_one_frame_only(sphere):
-    import numba
+    from polyshade import workers
 
-    before = numba.get_num_threads()
+    before = workers.current_threads()
     frame = render_frame(sphere, _scene(), threads=1)
     assert frame.stats["threads"] == 1
-    assert numba.get_num_threads() == before
+    assert workers.current_threads() == before
+    assert render_frame(sphere, _scene()).stats["threads"] == before
 
 
 def test_every_triangle_is_accounted_for_once(sphere):

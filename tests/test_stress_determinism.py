@@ -1,6 +1,5 @@
 """Stress: determinism. The same scene gives bit-identical intensities, coverage and depth across
 repeated runs and across thread counts (1 vs 2 threads)."""
-import numba
 import numpy as np
 import pytest
 
@@ -17,14 +16,8 @@ MESHES = {"sphere": mesh(*icosphere(3)), "torus": mesh(*torus(1.0, 0.4, 32, 16))
                          ids=["default", "screen-space", "near-clipped"])
 def test_bit_identical_across_runs_and_threads(name, mode, keys):
     """Three runs at 2 threads and one at 1 thread: identical intensity, coverage and depth, bit for bit."""
-    if numba.config.NUMBA_NUM_THREADS < 2:
-        pytest.skip("needs 2 threads")
     m = MESHES[name]
-    before = numba.get_num_threads()
-    try:
-        runs = [frame(m, mode, (61, 47), threads=t, **keys) for t in (2, 2, 1, 2)]
-    finally:
-        numba.set_num_threads(before)
+    runs = [frame(m, mode, (61, 47), threads=t, **keys) for t in (2, 2, 1, 2)]
     assert runs[0].coverage.any()
     for other in runs[1:]:
         assert np.array_equal(runs[0].intensity, other.intensity)

@@ -59,9 +59,9 @@ def _init_worker(threads):
                 os._exit(1)
         except (OSError, AttributeError):
             pass
-    import numba
+    from polyshade import workers
 
-    numba.set_num_threads(max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)))
+    workers.set_default_threads(min(int(threads), workers.available_threads()))
     # The JIT is warmed lazily, by the worker's first render (work.warm_up, once per process): a
     # resumed batch whose outputs are all current then never loads a kernel.
 

@@ -51,6 +51,6 @@ def cache_is_warm():
     kernels rather than compile them). A guess for messages only; False when it cannot tell."""
     cache = os.environ.get("NUMBA_CACHE_DIR") or os.path.join(_HERE, "__pycache__")
     for _root, _dirs, files in os.walk(cache):
-        if any(name.startswith("edgewalk.rasterize") and name.endswith(".nbi") for name in files):
+        if any(name.startswith("edgewalk.rasterize_band") and name.endswith(".nbi") for name in files):
             return True
     return False

@@ -12,7 +12,9 @@ fan of its clipped polygon) whose vertex indices point into the mesh's vertices 
 into the extra vertices the clipper made (index k + e).
 """
 import numpy as np
-from numba import njit, prange
+from numba import njit
+
+from ..workers import current_threads, run_parts
 
 from .edgewalk import HALF, SUBPIXEL, ceil_div, snap
 
@@ -133,10 +135,20 @@ EXTENT_ROW1 = 4
 EXTENT_DEPTH = 5      # summed z_ndc of their first corners (with the ST_DRAW count: the mean depth)
 
 
-@njit(cache=True, parallel=True)
 def classify_triangles(clip, screen, fixed, outcode, triangles, cull_back, width, height, n_chunks, status, facing,
                        chunk_counts, chunk_extent):
+    """classify_triangles_part() for every chunk, spread over the current threads (polyshade.workers)."""
+    run_parts(classify_triangles_part, max(1, min(current_threads(), n_chunks)), clip, screen, fixed, outcode,
+              triangles, cull_back, width, height, n_chunks, status, facing, chunk_counts, chunk_extent)
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def classify_triangles_part(part, n_parts, clip, screen, fixed, outcode, triangles, cull_back, width, height,
+                            n_chunks, status, facing, chunk_counts, chunk_extent):
     """Decide per triangle: outside, back-face culled, edge-on, no pixel, drawn, or clipped.
+
+    This call does chunks [part * n_chunks // n_parts, (part + 1) * n_chunks // n_parts);
+    polyshade.workers.run_parts runs the parts.
 
     triangles: (m, 3) int32. cull_back: drop back faces. status: (m,) int8 output (ST_* codes).
     facing: (m,) int8 output, +1 front, -1 back (kept for two-sided lighting). The faces are split
@@ -155,7 +167,7 @@ def classify_triangles(clip, screen, fixed, outcode, triangles, cull_back, width
     determinant (facing_det), exact even across the eye's plane.
     """
     m = triangles.shape[0]
-    for chunk in prange(n_chunks):
+    for chunk in range(part * n_chunks // n_parts, (part + 1) * n_chunks // n_parts):
         for s in range(N_STATUS):
             chunk_counts[chunk, s] = 0
         area = 0.0
@@ -450,11 +462,14 @@ def build_draw_list(triangles, status, facing, piece_count, pieces, n_mesh_verti
     return n_back
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def interpolate_extra(channels, triangles, extra_source, extra_weights, out):
-    """Per-vertex channels of the clipper's new vertices: out[e] = sum_i weights[e, i] * channels[tri[i]]."""
+    """Per-vertex channels of the clipper's new vertices: out[e] = sum_i weights[e, i] * channels[tri[i]].
+
+    Serial: the clipper makes few vertices (a handful per triangle crossing the near plane).
+    """
     n_channels = channels.shape[1]
-    for e in prange(extra_source.shape[0]):
+    for e in range(extra_source.shape[0]):
         f = extra_source[e]
         for ch in range(n_channels):
             out[e, ch] = (extra_weights[e, 0] * channels[triangles[f, 0], ch]

@@ -29,7 +29,9 @@ order, drawing only its own rows. The depth buffer never races and the image is 
 for any number of threads.
 """
 import numpy as np
-from numba import njit, prange
+from numba import njit
+
+from ..workers import run_parts
 
 SUBPIXEL = 256           # fixed-point units per pixel
 HALF = SUBPIXEL // 2     # a pixel centre's offset within its pixel, in fixed-point units
@@ -74,11 +76,20 @@ def _edge_start(xa, ya, xb, yb, row):
     return q, r, q_step, r_step, d
 
 
-@njit(cache=True, parallel=True)
-def rasterize(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels,
-              extra_channels_back, draw_tris, draw_facing, perspective, visibility_pass, n_bands, depth, tri_id,
-              gbuf, counters):
-    """Rasterize the draw list into the depth buffer, triangle-id buffer and channel buffer.
+def rasterize(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels, extra_channels_back,
+              draw_tris, draw_facing, perspective, visibility_pass, n_bands, depth, tri_id, gbuf, counters):
+    """rasterize_band() for every band of n_bands, on the current threads (polyshade.workers)."""
+    run_parts(rasterize_band, n_bands, screen, fixed, extra_screen, extra_fixed, channels, channels_back,
+              extra_channels, extra_channels_back, draw_tris, draw_facing, perspective, visibility_pass, depth,
+              tri_id, gbuf, counters)
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def rasterize_band(band, n_bands, screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels,
+                   extra_channels_back, draw_tris, draw_facing, perspective, visibility_pass, depth, tri_id, gbuf,
+                   counters):
+    """Rasterize the draw list into rows [band * H // n_bands, (band + 1) * H // n_bands) of the depth
+    buffer, triangle-id buffer and channel buffer; polyshade.workers.run_parts runs the bands.
 
     screen: (k, 4) float64 [x_screen, y_screen, z_ndc, 1/w] of the mesh vertices, fixed: (k, 2) int64
     their snapped screen positions; extra_screen (e, 4), extra_fixed (e, 2): the same for the
@@ -110,185 +121,177 @@ def rasterize(screen, fixed, extra_screen, extra_fixed, channels, channels_back,
     n_channels = gbuf.shape[2]
     n_mesh = screen.shape[0]
     use_w = perspective and n_channels > 0
-    for band in prange(n_bands):
-        row_lo = band * height // n_bands
-        row_hi = (band + 1) * height // n_bands
-        for row in range(row_lo, row_hi):
-            for i in range(width):
-                depth[row, i] = np.inf
-                tri_id[row, i] = -1
-        xs = np.empty(3, np.int64)
-        ys = np.empty(3, np.int64)
-        order = np.empty(3, np.int64)
-        zq = np.empty(3)
-        iwq = np.empty(3)
-        vals_z = np.empty(3)
-        vals_w = np.empty(3)
-        vals = np.empty((3, max(n_channels, 1)))
-        q0 = np.empty(max(n_channels, 1))
-        dqdx = np.empty(max(n_channels, 1))
-        dqdy = np.empty(max(n_channels, 1))
-        span_w = np.empty(width)
-        band_covered = 0
-        band_written = 0
-        n_sweeps = 2 if visibility_pass and n_channels else 1
-        for k in range(n_sweeps):
-            sweep = SWEEP_ALL if n_sweeps == 1 else (SWEEP_DEPTH if k == 0 else SWEEP_CHANNELS)
-            for t in range(draw_tris.shape[0]):
-                for c in range(3):
-                    v = draw_tris[t, c]
-                    if v < n_mesh:
-                        xs[c] = fixed[v, 0]
-                        ys[c] = fixed[v, 1]
-                    else:
-                        xs[c] = extra_fixed[v - n_mesh, 0]
-                        ys[c] = extra_fixed[v - n_mesh, 1]
-                # Sort the three corners by y (a tiny fixed network; ties keep their order).
-                order[0], order[1], order[2] = 0, 1, 2
-                if ys[order[1]] < ys[order[0]]:
-                    order[0], order[1] = order[1], order[0]
-                if ys[order[2]] < ys[order[1]]:
-                    order[1], order[2] = order[2], order[1]
-                    if ys[order[1]] < ys[order[0]]:
-                        order[0], order[1] = order[1], order[0]
-                a, b, c = order[0], order[1], order[2]
-                x0, y0, x1, y1, x2, y2 = xs[a], ys[a], xs[b], ys[b], xs[c], ys[c]
-                row_top = max(ceil_div(y0 - HALF, SUBPIXEL), row_lo)
-                row_bottom = min(ceil_div(y2 - HALF, SUBPIXEL), row_hi)
-                if row_top >= row_bottom:
-                    continue
-                area2 = (x1 - x0) * (y2 - y0) - (x2 - x0) * (y1 - y0)
-                if area2 == 0:
-                    continue
-                # Middle vertex right of the long edge (area2 > 0 in y-down screen space): the long
-                # edge is the left one.
-                left_is_long = area2 > 0
+    row_lo = band * height // n_bands
+    row_hi = (band + 1) * height // n_bands
+    for row in range(row_lo, row_hi):
+        for i in range(width):
+            depth[row, i] = np.inf
+            tri_id[row, i] = -1
+    vals = np.empty((3, max(n_channels, 1)))
+    q0 = np.empty(max(n_channels, 1))
+    dqdx = np.empty(max(n_channels, 1))
+    dqdy = np.empty(max(n_channels, 1))
+    span_w = np.empty(width)
+    band_covered = 0
+    band_written = 0
+    n_sweeps = 2 if visibility_pass and n_channels else 1
+    for k in range(n_sweeps):
+        sweep = SWEEP_ALL if n_sweeps == 1 else (SWEEP_DEPTH if k == 0 else SWEEP_CHANNELS)
+        for t in range(draw_tris.shape[0]):
+            # The corners sorted by y (a tiny fixed network; ties keep their order), as scalars:
+            # small arrays here would live in memory, not in registers. Arrays are indexed here,
+            # not handed to a helper: a call with an array argument costs an atomic reference
+            # count increment and decrement, which in this loop was a third of the raster time.
+            v0 = draw_tris[t, 0]
+            v1 = draw_tris[t, 1]
+            v2 = draw_tris[t, 2]
+            x0 = fixed[v0, 0] if v0 < n_mesh else extra_fixed[v0 - n_mesh, 0]
+            y0 = fixed[v0, 1] if v0 < n_mesh else extra_fixed[v0 - n_mesh, 1]
+            x1 = fixed[v1, 0] if v1 < n_mesh else extra_fixed[v1 - n_mesh, 0]
+            y1 = fixed[v1, 1] if v1 < n_mesh else extra_fixed[v1 - n_mesh, 1]
+            x2 = fixed[v2, 0] if v2 < n_mesh else extra_fixed[v2 - n_mesh, 0]
+            y2 = fixed[v2, 1] if v2 < n_mesh else extra_fixed[v2 - n_mesh, 1]
+            if y1 < y0:
+                v0, x0, y0, v1, x1, y1 = v1, x1, y1, v0, x0, y0
+            if y2 < y1:
+                v1, x1, y1, v2, x2, y2 = v2, x2, y2, v1, x1, y1
+                if y1 < y0:
+                    v0, x0, y0, v1, x1, y1 = v1, x1, y1, v0, x0, y0
+            row_top = max(ceil_div(y0 - HALF, SUBPIXEL), row_lo)
+            row_bottom = min(ceil_div(y2 - HALF, SUBPIXEL), row_hi)
+            if row_top >= row_bottom:
+                continue
+            area2 = (x1 - x0) * (y2 - y0) - (x2 - x0) * (y1 - y0)
+            if area2 == 0:
+                continue
+            # Middle vertex right of the long edge (area2 > 0 in y-down screen space): the long
+            # edge is the left one.
+            left_is_long = area2 > 0
 
-                # Plane set-up over the snapped triangle, relative to the top vertex, in pixels.
-                fx0 = x0 / SUBPIXEL
-                fy0 = y0 / SUBPIXEL
-                ex1 = (x1 - x0) / SUBPIXEL
-                ey1 = (y1 - y0) / SUBPIXEL
-                ex2 = (x2 - x0) / SUBPIXEL
-                ey2 = (y2 - y0) / SUBPIXEL
-                inv_area = SUBPIXEL * SUBPIXEL / area2
+            # Plane set-up over the snapped triangle, relative to the top vertex, in pixels.
+            fx0 = x0 / SUBPIXEL
+            fy0 = y0 / SUBPIXEL
+            ex1 = (x1 - x0) / SUBPIXEL
+            ey1 = (y1 - y0) / SUBPIXEL
+            ex2 = (x2 - x0) / SUBPIXEL
+            ey2 = (y2 - y0) / SUBPIXEL
+            inv_area = SUBPIXEL * SUBPIXEL / area2
+            z0 = screen[v0, 2] if v0 < n_mesh else extra_screen[v0 - n_mesh, 2]
+            z1 = screen[v1, 2] if v1 < n_mesh else extra_screen[v1 - n_mesh, 2]
+            z2 = screen[v2, 2] if v2 < n_mesh else extra_screen[v2 - n_mesh, 2]
+            w0 = w1 = w2 = 1.0
+            if use_w:
+                w0 = screen[v0, 3] if v0 < n_mesh else extra_screen[v0 - n_mesh, 3]
+                w1 = screen[v1, 3] if v1 < n_mesh else extra_screen[v1 - n_mesh, 3]
+                w2 = screen[v2, 3] if v2 < n_mesh else extra_screen[v2 - n_mesh, 3]
+            if n_channels and sweep != SWEEP_DEPTH:
+                back = draw_facing[t] < 0
                 for corner in range(3):
-                    v = draw_tris[t, order[corner]]
-                    vals_z[corner] = _fetch(v, n_mesh, screen, extra_screen, 2)
-                    inv_w = _fetch(v, n_mesh, screen, extra_screen, 3) if use_w else 1.0
-                    vals_w[corner] = inv_w
-                    if n_channels and sweep != SWEEP_DEPTH:
-                        back = draw_facing[t] < 0
-                        for ch in range(n_channels):
-                            if v < n_mesh:
-                                value = channels_back[v, ch] if back else channels[v, ch]
-                            else:
-                                value = extra_channels_back[v - n_mesh, ch] if back else extra_channels[v - n_mesh, ch]
-                            vals[corner, ch] = value * inv_w
-                # (value at the top vertex, d/dx, d/dy) of depth, 1/w and each channel (/ w).
-                d1 = vals_z[1] - vals_z[0]
-                d2 = vals_z[2] - vals_z[0]
-                zq[0] = vals_z[0]
-                zq[1] = (d1 * ey2 - d2 * ey1) * inv_area
-                zq[2] = (d2 * ex1 - d1 * ex2) * inv_area
-                d1 = vals_w[1] - vals_w[0]
-                d2 = vals_w[2] - vals_w[0]
-                iwq[0] = vals_w[0]
-                iwq[1] = (d1 * ey2 - d2 * ey1) * inv_area
-                iwq[2] = (d2 * ex1 - d1 * ex2) * inv_area
-                if n_channels and sweep != SWEEP_DEPTH:
-                    for q in range(n_channels):
-                        d1 = vals[1, q] - vals[0, q]
-                        d2 = vals[2, q] - vals[0, q]
-                        q0[q] = vals[0, q]
-                        dqdx[q] = (d1 * ey2 - d2 * ey1) * inv_area
-                        dqdy[q] = (d2 * ex1 - d1 * ex2) * inv_area
+                    v = v0 if corner == 0 else (v1 if corner == 1 else v2)
+                    inv_w = w0 if corner == 0 else (w1 if corner == 1 else w2)
+                    for ch in range(n_channels):
+                        if v < n_mesh:
+                            value = channels_back[v, ch] if back else channels[v, ch]
+                        else:
+                            value = extra_channels_back[v - n_mesh, ch] if back else extra_channels[v - n_mesh, ch]
+                        vals[corner, ch] = value * inv_w
+            # (value at the top vertex, d/dx, d/dy) of depth, 1/w and each channel (/ w).
+            d1 = z1 - z0
+            d2 = z2 - z0
+            dz_dx = (d1 * ey2 - d2 * ey1) * inv_area
+            dz_dy = (d2 * ex1 - d1 * ex2) * inv_area
+            d1 = w1 - w0
+            d2 = w2 - w0
+            dw_dx = (d1 * ey2 - d2 * ey1) * inv_area
+            dw_dy = (d2 * ex1 - d1 * ex2) * inv_area
+            if n_channels and sweep != SWEEP_DEPTH:
+                for q in range(n_channels):
+                    d1 = vals[1, q] - vals[0, q]
+                    d2 = vals[2, q] - vals[0, q]
+                    q0[q] = vals[0, q]
+                    dqdx[q] = (d1 * ey2 - d2 * ey1) * inv_area
+                    dqdy[q] = (d2 * ex1 - d1 * ex2) * inv_area
 
-                row_mid = ceil_div(y1 - HALF, SUBPIXEL)
-                # Rows [row_top, row_bottom) between the long edge (l*, top to bottom vertex) and a
-                # short edge (s*: top to middle vertex above row_mid, middle to bottom below it),
-                # in one loop so that the span code exists once.
-                lq, lr, lqs, lrs, ld = _edge_start(x0, y0, x2, y2, row_top)
-                if row_top < row_mid:
-                    sq, sr, sqs, srs, sd = _edge_start(x0, y0, x1, y1, row_top)
+            row_mid = ceil_div(y1 - HALF, SUBPIXEL)
+            # Rows [row_top, row_bottom) between the long edge (l*, top to bottom vertex) and a
+            # short edge (s*: top to middle vertex above row_mid, middle to bottom below it),
+            # in one loop so that the span code exists once.
+            lq, lr, lqs, lrs, ld = _edge_start(x0, y0, x2, y2, row_top)
+            if row_top < row_mid:
+                sq, sr, sqs, srs, sd = _edge_start(x0, y0, x1, y1, row_top)
+            else:
+                sq, sr, sqs, srs, sd = _edge_start(x1, y1, x2, y2, row_top)
+            for row in range(row_top, row_bottom):
+                if row == row_mid and row > row_top:
+                    # The lower half: the short edge from the middle vertex down.
+                    sq, sr, sqs, srs, sd = _edge_start(x1, y1, x2, y2, row)
+                if left_is_long:
+                    i_left, i_right = lq, sq
                 else:
-                    sq, sr, sqs, srs, sd = _edge_start(x1, y1, x2, y2, row_top)
-                for row in range(row_top, row_bottom):
-                    if row == row_mid and row > row_top:
-                        # The lower half: the short edge from the middle vertex down.
-                        sq, sr, sqs, srs, sd = _edge_start(x1, y1, x2, y2, row)
-                    if left_is_long:
-                        i_left, i_right = lq, sq
+                    i_left, i_right = sq, lq
+                i0 = max(i_left, 0)
+                i1 = min(i_right, width)
+                if i0 < i1:
+                    # Direct evaluation at the span start; incremental steps along the span.
+                    px = i0 + 0.5 - fx0
+                    py = row + 0.5 - fy0
+                    z = z0 + dz_dx * px + dz_dy * py
+                    iw = w0 + dw_dx * px + dw_dy * py
+                    # Every interpolated quantity is a scalar here, so that it stays in a register.
+                    passed = 0
+                    if sweep == SWEEP_CHANNELS:
+                        # The pixels of the span this triangle won in the depth sweep; their w as it gave them.
+                        for i in range(i0, i1):
+                            if tri_id[row, i] == t:
+                                span_w[i - i0] = 1.0 / iw
+                                passed += 1
+                            iw += dw_dx
                     else:
-                        i_left, i_right = sq, lq
-                    i0 = max(i_left, 0)
-                    i1 = min(i_right, width)
-                    if i0 < i1:
-                        # Direct evaluation at the span start; incremental steps along the span.
-                        px = i0 + 0.5 - fx0
-                        py = row + 0.5 - fy0
-                        z = zq[0] + zq[1] * px + zq[2] * py
-                        iw = iwq[0] + iwq[1] * px + iwq[2] * py
-                        # Every interpolated quantity is a scalar here, so that it stays in a register.
-                        passed = 0
-                        if sweep == SWEEP_CHANNELS:
-                            # The pixels of the span this triangle won in the depth sweep; their w as it gave them.
+                        # Depth test; where it passes, depth, triangle id and (for the channels) w.
+                        band_covered += i1 - i0
+                        dz = dz_dx
+                        diw = dw_dx
+                        # (w is 1 exactly without perspective: 1/w is the constant plane 1.)
+                        keep_w = n_channels > 0 and sweep == SWEEP_ALL
+                        for i in range(i0, i1):
+                            if z < depth[row, i] and z <= 1.0:
+                                depth[row, i] = z
+                                tri_id[row, i] = t
+                                passed += 1
+                                if keep_w:
+                                    span_w[i - i0] = 1.0 / iw
+                            z += dz
+                            iw += diw
+                        band_written += passed
+                    if passed and sweep != SWEEP_DEPTH:
+                        # The channels of the pixels won, three at a time: each starts from its plane at the
+                        # span's first pixel centre and steps by its x-gradient, as depth did.
+                        for first in range(0, n_channels, 3):
+                            c0 = q0[first] + dqdx[first] * px + dqdy[first] * py
+                            c1 = q0[first + 1] + dqdx[first + 1] * px + dqdy[first + 1] * py
+                            c2 = q0[first + 2] + dqdx[first + 2] * px + dqdy[first + 2] * py
+                            d0 = dqdx[first]
+                            d1 = dqdx[first + 1]
+                            d2 = dqdx[first + 2]
                             for i in range(i0, i1):
                                 if tri_id[row, i] == t:
-                                    span_w[i - i0] = 1.0 / iw
-                                    passed += 1
-                                iw += iwq[1]
-                        else:
-                            # Depth test; where it passes, depth, triangle id and (for the channels) w.
-                            band_covered += i1 - i0
-                            dz = zq[1]
-                            diw = iwq[1]
-                            # (w is 1 exactly without perspective: 1/w is the constant plane 1.)
-                            keep_w = n_channels > 0 and sweep == SWEEP_ALL
-                            for i in range(i0, i1):
-                                if z < depth[row, i] and z <= 1.0:
-                                    depth[row, i] = z
-                                    tri_id[row, i] = t
-                                    passed += 1
-                                    if keep_w:
-                                        span_w[i - i0] = 1.0 / iw
-                                z += dz
-                                iw += diw
-                            band_written += passed
-                        if passed and sweep != SWEEP_DEPTH:
-                            # The channels of the pixels won, three at a time: each starts from its plane at the
-                            # span's first pixel centre and steps by its x-gradient, as depth did.
-                            for first in range(0, n_channels, 3):
-                                c0 = q0[first] + dqdx[first] * px + dqdy[first] * py
-                                c1 = q0[first + 1] + dqdx[first + 1] * px + dqdy[first + 1] * py
-                                c2 = q0[first + 2] + dqdx[first + 2] * px + dqdy[first + 2] * py
-                                d0 = dqdx[first]
-                                d1 = dqdx[first + 1]
-                                d2 = dqdx[first + 2]
-                                for i in range(i0, i1):
-                                    if tri_id[row, i] == t:
-                                        w = span_w[i - i0]
-                                        gbuf[row, i, first] = c0 * w
-                                        gbuf[row, i, first + 1] = c1 * w
-                                        gbuf[row, i, first + 2] = c2 * w
-                                    c0 += d0
-                                    c1 += d1
-                                    c2 += d2
-                    # Step both edges one row down, exactly.
-                    lq += lqs
-                    lr -= lrs
-                    if lr < 0:
-                        lr += ld
-                        lq += 1
-                    sq += sqs
-                    sr -= srs
-                    if sr < 0:
-                        sr += sd
-                        sq += 1
-        counters[band, 0] = band_covered
-        counters[band, 1] = band_written
-
-
-@njit(cache=True)
-def _fetch(v, n_mesh, screen, extra_screen, col):
-    return screen[v, col] if v < n_mesh else extra_screen[v - n_mesh, col]
+                                    w = span_w[i - i0]
+                                    gbuf[row, i, first] = c0 * w
+                                    gbuf[row, i, first + 1] = c1 * w
+                                    gbuf[row, i, first + 2] = c2 * w
+                                c0 += d0
+                                c1 += d1
+                                c2 += d2
+                # Step both edges one row down, exactly.
+                lq += lqs
+                lr -= lrs
+                if lr < 0:
+                    lr += ld
+                    lq += 1
+                sq += sqs
+                sr -= srs
+                if sr < 0:
+                    sr += sd
+                    sq += 1
+    counters[band, 0] = band_covered
+    counters[band, 1] = band_written

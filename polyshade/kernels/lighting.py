@@ -16,7 +16,9 @@ see Python objects.
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
+
+from ..workers import current_threads, run_parts
 
 # Layout of the `material` vector.
 M_EYE = 0            # 0..2  eye position, world space
@@ -96,7 +98,9 @@ def _power(base, exponent, whole):
     return result
 
 
-@njit(cache=True)
+# _nrt=False: borrow the arrays without reference counting, which in a per-pixel call cost two
+# atomic operations (docs/architecture.md, 'No array arguments in per-pixel or per-triangle calls').
+@njit(cache=True, _nrt=False)
 def illuminate(px, py, pz, nx, ny, nz, cr, cg, cb, material, lights):
     """Intensity (r, g, b), unclamped, at world point P with unit world normal N and surface colour C."""
     r = material[M_AMBIENT] * cr
@@ -167,7 +171,6 @@ def illuminate(px, py, pz, nx, ny, nz, cr, cg, cb, material, lights):
 EVERY_POINT = np.zeros(0, np.uint8)
 
 
-@njit(cache=True, parallel=True)
 def illuminate_points(positions, normals, colors, flip, material, lights, clamp, only, out):
     """Light many points: out[i] = illuminate(positions[i], normals[i] * (-1 if flip else 1), colors[i]).
 
@@ -177,15 +180,21 @@ def illuminate_points(positions, normals, colors, flip, material, lights, clamp,
     intensities, SPEC). only: (k,) uint8, light just the points where it is nonzero (out is left
     as it was elsewhere), or EVERY_POINT. out: (k, 3) float64, written.
     """
+    run_parts(illuminate_points_part, max(1, min(current_threads(), positions.shape[0])), positions, normals, colors,
+              flip, material, lights, clamp, only, out)
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def illuminate_points_part(part, n_parts, positions, normals, colors, flip, material, lights, clamp, only, out):
+    """illuminate_points() for points [part * k // n_parts, (part + 1) * k // n_parts)."""
     sign = -1.0 if flip else 1.0
-    # 0 for one shared colour row; int64 throughout (prange's index is unsigned, and unifying it
-    # with a literal 0 would make the index a float).
-    color_step = np.int64(1) if colors.shape[0] > 1 else np.int64(0)
+    color_step = 1 if colors.shape[0] > 1 else 0  # 0: one colour row shared by every point
     every = only.shape[0] == 0
-    for i in prange(positions.shape[0]):
+    k = positions.shape[0]
+    for i in range(part * k // n_parts, (part + 1) * k // n_parts):
         if not every and only[i] == 0:
             continue
-        c = np.int64(i) * color_step
+        c = i * color_step
         r, g, b = illuminate(positions[i, 0], positions[i, 1], positions[i, 2],
                              sign * normals[i, 0], sign * normals[i, 1], sign * normals[i, 2],
                              colors[c, 0], colors[c, 1], colors[c, 2], material, lights)

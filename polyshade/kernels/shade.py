@@ -8,8 +8,9 @@ interpolated intensities. One pass writes every pixel of the frame exactly once.
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
+from ..workers import current_threads, run_parts
 from .lighting import illuminate
 
 # An interpolated normal shorter than this cannot be normalised reliably (SPEC: fall back to the face normal).
@@ -23,7 +24,9 @@ RESOLVE_COPY = 2       # gouraud: the interpolated intensities in the G-buffer
 RESOLVE_PHONG = 3      # phong: the illumination model at the interpolated normal and position
 
 
-@njit(cache=True)
+# _nrt=False: borrow the arrays without reference counting, which in a per-pixel call cost two
+# atomic operations (docs/architecture.md, 'No array arguments in per-pixel or per-triangle calls').
+@njit(cache=True, _nrt=False)
 def _store(quantized, out, out_8bit, row, i, r, g, b):
     """Write one pixel: linear intensities to `out`, or SPEC's 8-bit values to `out_8bit`."""
     if quantized:
@@ -46,10 +49,23 @@ def quantize_value(value):
     return np.uint8(math.floor(value * 255.0 + 0.5))
 
 
-@njit(cache=True, parallel=True)
 def resolve(how, tri_id, gbuf, copy_from, normal_at, position_at, color_at, colors, draw_face, draw_facing,
             face_normals, material, lights, background, quantized, out, out_8bit):
+    """resolve_band() over the whole frame, a band of rows per current thread (polyshade.workers)."""
+    run_parts(resolve_band, _n_bands(tri_id), how, tri_id, gbuf, copy_from, normal_at, position_at, color_at, colors,
+              draw_face, draw_facing, face_normals, material, lights, background, quantized, out, out_8bit)
+
+
+def _n_bands(tri_id):
+    return max(1, min(current_threads(), tri_id.shape[0]))
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def resolve_band(band, n_bands, how, tri_id, gbuf, copy_from, normal_at, position_at, color_at, colors, draw_face,
+                 draw_facing, face_normals, material, lights, background, quantized, out, out_8bit):
     """Write every pixel's linear RGB intensity once: background, or the visible surface's colour.
+
+    Rows [band * H // n_bands, (band + 1) * H // n_bands); polyshade.workers.run_parts runs the bands.
 
     how: RESOLVE_* code. tri_id: (H, W) int32 draw-list index or -1. gbuf: (H, W, C) float64 channels
     of the visible surface; copy_from / normal_at / position_at / color_at: where the RGB to copy,
@@ -63,7 +79,7 @@ def resolve(how, tri_id, gbuf, copy_from, normal_at, position_at, color_at, colo
     float image at all); else linear intensities to out (H, W, 3) float64. The other array is unused.
     """
     height, width = tri_id.shape
-    for row in prange(height):
+    for row in range(band * height // n_bands, (band + 1) * height // n_bands):
         for i in range(width):
             t = tri_id[row, i]
             if t < 0:
@@ -85,7 +101,9 @@ def resolve(how, tri_id, gbuf, copy_from, normal_at, position_at, color_at, colo
                 _store(quantized, out, out_8bit, row, i, colors[k, 0], colors[k, 1], colors[k, 2])
 
 
-@njit(cache=True)
+# _nrt=False: borrow the arrays without reference counting, which in a per-pixel call cost two
+# atomic operations (docs/architecture.md, 'No array arguments in per-pixel or per-triangle calls').
+@njit(cache=True, _nrt=False)
 def surface_normal(gbuf, row, i, normal_at, t, draw_face, draw_facing, face_normals):
     """Unit world-space normal of the surface seen at pixel (i, row), drawn by draw triangle t.
 
@@ -112,11 +130,20 @@ def surface_normal(gbuf, row, i, normal_at, t, draw_face, draw_facing, face_norm
     return nx, ny, nz
 
 
-@njit(cache=True, parallel=True)
 def surface_normals(tri_id, gbuf, normal_at, draw_face, draw_facing, face_normals, out):
-    """The normal output: out (H, W, 3) = surface_normal at every covered pixel, zeros elsewhere."""
+    """surface_normals_band() over the whole frame, a band of rows per current thread."""
+    run_parts(surface_normals_band, _n_bands(tri_id), tri_id, gbuf, normal_at, draw_face, draw_facing, face_normals,
+              out)
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def surface_normals_band(band, n_bands, tri_id, gbuf, normal_at, draw_face, draw_facing, face_normals, out):
+    """The normal output: out (H, W, 3) = surface_normal at every covered pixel, zeros elsewhere.
+
+    Rows [band * H // n_bands, (band + 1) * H // n_bands); polyshade.workers.run_parts runs the bands.
+    """
     height, width = tri_id.shape
-    for row in prange(height):
+    for row in range(band * height // n_bands, (band + 1) * height // n_bands):
         for i in range(width):
             t = tri_id[row, i]
             if t < 0:
