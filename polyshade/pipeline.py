@@ -244,13 +244,14 @@ def _render(mesh, scene, aovs, quantized):
     n_faces = triangles.shape[0]
     status = np.empty(n_faces, np.int8)
     facing = np.empty(n_faces, np.int8)
+    face_rows = np.empty((n_faces, 2), np.int32)
     # A fixed number of chunks (enough to balance two to eight threads), so that the overdraw
     # estimate and the visibility-pass decision do not depend on the thread count.
     n_chunks = max(1, min(CLASSIFY_CHUNKS, n_faces))
     chunk_counts = np.empty((n_chunks, clip_kernels.COUNT_STRIDE), np.int64)
     chunk_extent = np.empty((n_chunks, clip_kernels.COUNT_STRIDE))
     clip_kernels.classify_triangles(clip, screen, fixed, outcode, triangles, cull_back, width, height, n_chunks,
-                                    status, facing, chunk_counts, chunk_extent)
+                                    status, facing, face_rows, chunk_counts, chunk_extent)
     n_status = chunk_counts[:, :clip_kernels.N_STATUS].sum(axis=0)
     n_clip = int(n_status[clip_kernels.ST_CLIP])
     clipped = np.flatnonzero(status == clip_kernels.ST_CLIP).astype(np.int64) if n_clip else _NO_FACES
@@ -273,11 +274,13 @@ def _render(mesh, scene, aovs, quantized):
     draw_tris = np.empty((n_draw, 3), np.int32)
     draw_face = np.empty(n_draw, np.int32)
     draw_facing = np.empty(n_draw, np.int8)
+    draw_rows = np.empty((n_draw, 2), np.int32)
     # Gouraud lights only the vertices that drawn faces use (half of a closed mesh's, once back faces
     # are culled).
     used_vertices = np.empty(n_vertices, np.uint8) if mode == "gouraud" else EVERY_POINT
-    n_back_drawn = clip_kernels.build_draw_list(triangles, status, facing, piece_count, pieces, n_vertices,
-                                                draw_tris, draw_face, draw_facing, used_vertices)
+    n_back_drawn = clip_kernels.build_draw_list(triangles, status, facing, face_rows, height, piece_count, pieces,
+                                                n_vertices, draw_tris, draw_face, draw_facing, draw_rows,
+                                                used_vertices)
     timer.lap("clip_cull")
 
     # Per-vertex channels the mode interpolates (layout: see _ChannelLayout).
@@ -309,7 +312,7 @@ def _render(mesh, scene, aovs, quantized):
     tri_id, gbuf = _scratch_buffers(height, width, n_channels)
     counters = np.zeros((n_bands, 2), np.int64)
     rasterize(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels,
-              extra_channels_back, draw_tris, draw_facing, scene.perspective_correct, visibility_pass, n_bands,
+              extra_channels_back, draw_tris, draw_facing, draw_rows, scene.perspective_correct, visibility_pass, n_bands,
               depth, tri_id, gbuf, counters)
     timer.lap("raster")
 

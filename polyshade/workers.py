@@ -89,18 +89,27 @@ def _run_range(kernel, parts, n_parts, args):
 def run_parts(kernel, n_parts: int, *args) -> None:
     """Call kernel(part, n_parts, *args) for part in range(n_parts), on current_threads() threads.
 
-    Part p runs on thread p % threads (the calling thread takes parts 0, threads, ...). Returns
-    when every part is done; an exception in any part is raised here.
+    Part p runs on thread p % threads (the calling thread takes parts 0, threads, ...; all of them
+    when the pool refuses work during interpreter shutdown). Returns when every part is done; an
+    exception in any part is raised here.
     """
     n_threads = min(current_threads(), n_parts)
     if n_threads <= 1:
         _run_range(kernel, range(n_parts), n_parts, args)
         return
     pool = _pool(n_threads - 1)
-    futures = [pool.submit(_run_range, kernel, range(first, n_parts, n_threads), n_parts, args)
-               for first in range(1, n_threads)]
+    futures, own = [], [range(0, n_parts, n_threads)]
+    for first in range(1, n_threads):
+        parts = range(first, n_parts, n_threads)
+        try:
+            futures.append(pool.submit(_run_range, kernel, parts, n_parts, args))
+        except RuntimeError:
+            # The pool takes no more work once the interpreter shuts down, while a daemon thread
+            # (the explorer's server) may still be rendering: do those parts here.
+            own.append(parts)
     try:
-        _run_range(kernel, range(0, n_parts, n_threads), n_parts, args)
+        for parts in own:
+            _run_range(kernel, parts, n_parts, args)
     finally:
         for future in futures:
             future.result()

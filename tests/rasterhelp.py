@@ -30,9 +30,14 @@ def raster(xy, tris, width, height, z=None, inv_w=None, channels=None, perspecti
     gbuf = np.zeros((height, width, n_channels))
     counters = np.zeros((n_bands, 2), np.int64)
     fixed = snap_np(xy)
+    # Each triangle's row range as the classifier gives it: rows whose centre lies in [min y, max y],
+    # in fixed point (256 per pixel, centres at +128), clamped to the image.
+    ys = fixed[tris, 1]
+    rows = np.stack([-((ys.min(axis=1) - 128) // -256), -((ys.max(axis=1) - 128) // -256)], axis=1)
+    draw_rows = np.clip(rows, 0, height).astype(np.int32)
     rasterize(screen, fixed, np.zeros((0, 4)), np.zeros((0, 2), np.int64), channels, channels_back,
-              np.zeros((0, n_channels)), np.zeros((0, n_channels)), tris, facing, perspective, visibility_pass, n_bands,
-              depth, tri_id, gbuf, counters)
+              np.zeros((0, n_channels)), np.zeros((0, n_channels)), tris, facing, draw_rows, perspective,
+              visibility_pass, n_bands, depth, tri_id, gbuf, counters)
     return depth, tri_id, gbuf, counters
 
 

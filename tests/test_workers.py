@@ -81,3 +81,18 @@ def test_kernel_results_do_not_depend_on_the_thread_count():
     assert outs[0].any()
     for other in outs[1:]:
         assert np.array_equal(outs[0], other)
+
+
+def test_parts_the_pool_refuses_run_in_the_calling_thread(monkeypatch):
+    # At interpreter shutdown ThreadPoolExecutor.submit raises RuntimeError, while a daemon thread
+    # (the explorer's server) may still be rendering.
+    class ClosedPool:
+        def submit(self, *args, **kwargs):
+            raise RuntimeError("cannot schedule new futures after interpreter shutdown")
+
+    monkeypatch.setattr(workers, "_pool", lambda n: ClosedPool())
+    seen, lock = [], threading.Lock()
+    with workers.threads(3):
+        workers.run_parts(_record, 5, seen, lock)
+    assert sorted(p for p, _, _ in seen) == list(range(5))
+    assert {ident for _, _, ident in seen} == {threading.get_ident()}

@@ -50,11 +50,18 @@ def guard_factors(width, height):
     return 1.0 + 2.0 * GUARD_BAND_PX / width, 1.0 + 2.0 * GUARD_BAND_PX / height
 
 
-# Serial, like build_draw_list: a matrix product and a divide per vertex is a few ms for a million
-# vertices, less than what a parallel kernel adds to the first run's compile time.
-@njit(cache=True)
 def project_vertices(positions, view_projection, width, height, gx, gy, clip, screen, fixed, outcode):
+    """project_vertices_part() for every vertex, a range of vertices per current thread (polyshade.workers)."""
+    run_parts(project_vertices_part, max(1, min(current_threads(), positions.shape[0])), positions, view_projection,
+              width, height, gx, gy, clip, screen, fixed, outcode)
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def project_vertices_part(part, n_parts, positions, view_projection, width, height, gx, gy, clip, screen, fixed,
+                          outcode):
     """Transform to clip space, divide by w, apply the viewport and snap, in one pass.
+
+    This call does vertices [part * k // n_parts, (part + 1) * k // n_parts).
 
     positions: (k, 3) float64 world space; view_projection: (4, 4) world-to-clip. Outputs: clip
     (k, 4) clip-space positions; screen (k, 4) [x_screen, y_screen (pixels, row 0 at the top),
@@ -63,7 +70,8 @@ def project_vertices(positions, view_projection, width, height, gx, gy, clip, sc
     fixed = 0 (never used: their triangles go to the clipper).
     """
     m = view_projection
-    for v in range(positions.shape[0]):
+    k = positions.shape[0]
+    for v in range(part * k // n_parts, (part + 1) * k // n_parts):
         px = positions[v, 0]
         py = positions[v, 1]
         pz = positions[v, 2]
@@ -136,22 +144,24 @@ EXTENT_DEPTH = 5      # summed z_ndc of their first corners (with the ST_DRAW co
 
 
 def classify_triangles(clip, screen, fixed, outcode, triangles, cull_back, width, height, n_chunks, status, facing,
-                       chunk_counts, chunk_extent):
+                       face_rows, chunk_counts, chunk_extent):
     """classify_triangles_part() for every chunk, spread over the current threads (polyshade.workers)."""
     run_parts(classify_triangles_part, max(1, min(current_threads(), n_chunks)), clip, screen, fixed, outcode,
-              triangles, cull_back, width, height, n_chunks, status, facing, chunk_counts, chunk_extent)
+              triangles, cull_back, width, height, n_chunks, status, facing, face_rows, chunk_counts, chunk_extent)
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def classify_triangles_part(part, n_parts, clip, screen, fixed, outcode, triangles, cull_back, width, height,
-                            n_chunks, status, facing, chunk_counts, chunk_extent):
+                            n_chunks, status, facing, face_rows, chunk_counts, chunk_extent):
     """Decide per triangle: outside, back-face culled, edge-on, no pixel, drawn, or clipped.
 
     This call does chunks [part * n_chunks // n_parts, (part + 1) * n_chunks // n_parts);
     polyshade.workers.run_parts runs the parts.
 
     triangles: (m, 3) int32. cull_back: drop back faces. status: (m,) int8 output (ST_* codes).
-    facing: (m,) int8 output, +1 front, -1 back (kept for two-sided lighting). The faces are split
+    facing: (m,) int8 output, +1 front, -1 back (kept for two-sided lighting). face_rows: (m, 2) int32
+    output, for ST_DRAW faces only, the rows [row0, row1) of the image their bounding box covers
+    (the edge walker's bands skip a face outside theirs before fetching its corners). The faces are split
     into n_chunks contiguous chunks; chunk_counts: (n_chunks, COUNT_STRIDE) int64 output, row c
     holding how many faces of chunk c got each status (columns ST_*); chunk_extent: (n_chunks,
     COUNT_STRIDE) float64 output, the screen area, bounding box and summed depth (EXTENT_*) of its
@@ -219,6 +229,8 @@ def classify_triangles_part(part, n_parts, clip, screen, fixed, outcode, triangl
                         s = ST_NO_PIXEL
                     else:
                         s = ST_DRAW
+                        face_rows[f, 0] = row0
+                        face_rows[f, 1] = row1
                         area += abs(area2)
                         depth_sum += screen[a, 2]
                         box_col0 = min(box_col0, col0)
@@ -412,14 +424,16 @@ def clip_triangles(clip, triangles, faces, perspective, width, height, gx, gy,
 # Serial: a few stores per triangle (a few ms for a million), while a parallel kernel costs about 1.5 s
 # more to compile on the first run (issue 8's cold-start budget).
 @njit(cache=True)
-def build_draw_list(triangles, status, facing, piece_count, pieces, n_mesh_vertices, draw_tris, draw_face,
-                    draw_facing, used_vertices):
+def build_draw_list(triangles, status, facing, face_rows, height, piece_count, pieces, n_mesh_vertices, draw_tris,
+                    draw_face, draw_facing, draw_rows, used_vertices):
     """Write the draw list in file order: each drawn face once, each clipped face as its pieces.
 
     piece_count / pieces: clip_triangles' output for the clipped faces in file order (their pieces
     are consecutive rows of `pieces`). Piece vertex indices are shifted by n_mesh_vertices so that
     draw_tris indexes [mesh vertices | extra vertices]. draw_tris (T, 3), draw_face (T,),
-    draw_facing (T,): outputs, T = drawn faces + pieces. used_vertices: (k,) uint8, set to 1 for every
+    draw_facing (T,), draw_rows (T, 2): outputs, T = drawn faces + pieces; draw_rows is a row range
+    [first, end) the triangle stays within: classify_triangles' face_rows for a drawn face, the whole
+    image [0, height) for a piece. used_vertices: (k,) uint8, set to 1 for every
     mesh vertex a drawn or clipped face uses (what per-vertex lighting must cover), or a
     0-length array to skip that. Returns how many draw triangles are back faces.
     """
@@ -438,6 +452,8 @@ def build_draw_list(triangles, status, facing, piece_count, pieces, n_mesh_verti
             draw_tris[slot, 2] = triangles[f, 2]
             draw_face[slot] = f
             draw_facing[slot] = facing[f]
+            draw_rows[slot, 0] = face_rows[f, 0]
+            draw_rows[slot, 1] = face_rows[f, 1]
             slot += 1
             if facing[f] < 0:
                 n_back += 1
@@ -448,6 +464,8 @@ def build_draw_list(triangles, status, facing, piece_count, pieces, n_mesh_verti
                 draw_tris[slot, 2] = pieces[p, 2] + n_mesh_vertices
                 draw_face[slot] = f
                 draw_facing[slot] = facing[f]
+                draw_rows[slot, 0] = 0
+                draw_rows[slot, 1] = height
                 slot += 1
                 if facing[f] < 0:
                     n_back += 1

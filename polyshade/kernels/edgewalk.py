@@ -77,17 +77,17 @@ def _edge_start(xa, ya, xb, yb, row):
 
 
 def rasterize(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels, extra_channels_back,
-              draw_tris, draw_facing, perspective, visibility_pass, n_bands, depth, tri_id, gbuf, counters):
+              draw_tris, draw_facing, draw_rows, perspective, visibility_pass, n_bands, depth, tri_id, gbuf, counters):
     """rasterize_band() for every band of n_bands, on the current threads (polyshade.workers)."""
     run_parts(rasterize_band, n_bands, screen, fixed, extra_screen, extra_fixed, channels, channels_back,
-              extra_channels, extra_channels_back, draw_tris, draw_facing, perspective, visibility_pass, depth,
-              tri_id, gbuf, counters)
+              extra_channels, extra_channels_back, draw_tris, draw_facing, draw_rows, perspective, visibility_pass,
+              depth, tri_id, gbuf, counters)
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def rasterize_band(band, n_bands, screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels,
-                   extra_channels_back, draw_tris, draw_facing, perspective, visibility_pass, depth, tri_id, gbuf,
-                   counters):
+                   extra_channels_back, draw_tris, draw_facing, draw_rows, perspective, visibility_pass, depth, tri_id,
+                   gbuf, counters):
     """Rasterize the draw list into rows [band * H // n_bands, (band + 1) * H // n_bands) of the depth
     buffer, triangle-id buffer and channel buffer; polyshade.workers.run_parts runs the bands.
 
@@ -96,7 +96,9 @@ def rasterize_band(band, n_bands, screen, fixed, extra_screen, extra_fixed, chan
     clipper's vertices (draw_tris index k + i means extra vertex i).
     channels / channels_back: (k, C) float64 per-vertex values for front / back facing triangles
     (the same array when the side does not matter); extra_channels(_back): (e, C).
-    draw_tris: (T, 3) int32; draw_facing: (T,) int8 (+1 front, -1 back).
+    draw_tris: (T, 3) int32; draw_facing: (T,) int8 (+1 front, -1 back); draw_rows: (T, 2) int32, rows
+    [first, end) each triangle stays within (at least its rows; a band skips the triangles outside it
+    before fetching their corners).
     perspective: interpolate perspective-correctly (else linearly in screen space).
     visibility_pass: walk the draw list twice, first for depth and triangle id only, then for the
     channels of the visible fragments only, so that each pixel's channels are written once however
@@ -138,6 +140,8 @@ def rasterize_band(band, n_bands, screen, fixed, extra_screen, extra_fixed, chan
     for k in range(n_sweeps):
         sweep = SWEEP_ALL if n_sweeps == 1 else (SWEEP_DEPTH if k == 0 else SWEEP_CHANNELS)
         for t in range(draw_tris.shape[0]):
+            if draw_rows[t, 0] >= row_hi or draw_rows[t, 1] <= row_lo:
+                continue
             # The corners sorted by y (a tiny fixed network; ties keep their order), as scalars:
             # small arrays here would live in memory, not in registers. Arrays are indexed here,
             # not handed to a helper: a call with an array argument costs an atomic reference
