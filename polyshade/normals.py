@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from polyshade.errors import MeshError, SceneError
-from polyshade.kernels.normals import assign_shading_vertices, crease_corner_sums
+from polyshade.kernels.normals import assign_shading_vertices, crease_corner_sums, welded_vertex_sums
 
 NORMAL_MODES = ("mean", "area", "angle", "file")
 
@@ -148,15 +148,13 @@ def _averaged_corner_normals(mode, vertices, triangles, corner_welded, n_welded,
     failing that ARBITRARY_UNIT_NORMAL.
     """
     weight = _corner_weights(mode, vertices, triangles, cross, face_unit)
-    contrib = np.repeat(face_unit, 3, axis=0) * weight[:, None]  # (c,3)
     if crease_angle is None:
         # Every face at the vertex: one sum per welded vertex, shared by its corners.
-        sums = np.stack([np.bincount(corner_welded, weights=contrib[:, j], minlength=n_welded)
-                         for j in range(3)], axis=1)
-        weight_sums = np.bincount(corner_welded, weights=weight, minlength=n_welded)
+        sums, weight_sums, _ = welded_vertex_sums(corner_welded, face_unit, weight, n_welded)
         sums = sums[corner_welded]
         weight_sums = weight_sums[corner_welded]
     else:
+        contrib = np.repeat(face_unit, 3, axis=0) * weight[:, None]  # (c,3)
         cos_limit = math.cos(math.radians(crease_angle))
         # Tolerance so that faces exactly at the crease angle (e.g. coplanar ones at 0) stay in.
         cos_limit -= 1e-12
@@ -300,11 +298,8 @@ def _shared_vertex_normals(mode, vertices, triangles, corner_welded, n_welded, f
     path splits those vertices).
     """
     weight = _corner_weights(mode, vertices, triangles, cross, face_unit)
-    contrib = np.repeat(face_unit, 3, axis=0) * weight[:, None]
-    sums = np.stack([np.bincount(corner_welded, weights=contrib[:, j], minlength=n_welded)
-                     for j in range(3)], axis=1)
-    weight_sums = np.bincount(corner_welded, weights=weight, minlength=n_welded)
-    used = np.bincount(corner_welded, minlength=n_welded) > 0
+    sums, weight_sums, corner_count = welded_vertex_sums(corner_welded, face_unit, weight, n_welded)
+    used = corner_count > 0
     normals, ok = _normalize_rows(sums, RELATIVE_CANCELLATION * weight_sums)
     if not np.all(ok[used]):
         return None

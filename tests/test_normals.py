@@ -208,3 +208,20 @@ def test_real_mesh_shading_is_finite_and_unit():
         np.testing.assert_array_equal(s.positions[s.triangles], mesh.vertices[mesh.triangles])
     # a CAD part with sharp edges: the crease angle adds shading vertices along them
     assert len(mesh.shading(crease_angle=40).positions) > len(mesh.shading().positions)
+
+
+def test_welded_vertex_sums_are_bincounts_bit_for_bit():
+    from polyshade.kernels.normals import welded_vertex_sums
+
+    rng = np.random.default_rng(11)
+    n_welded, m = 50, 400
+    corner_welded = rng.integers(0, n_welded - 5, 3 * m).astype(np.int32)  # the last 5 unused
+    face_normals = rng.normal(size=(m, 3))
+    weight = rng.uniform(0.0, 3.0, 3 * m)
+    sums, weight_sums, count = welded_vertex_sums(corner_welded, face_normals, weight, n_welded)
+    contrib = np.repeat(face_normals, 3, axis=0) * weight[:, None]
+    expected = np.stack([np.bincount(corner_welded, weights=contrib[:, j], minlength=n_welded) for j in range(3)], axis=1)
+    assert np.array_equal(sums, expected)
+    assert np.array_equal(weight_sums, np.bincount(corner_welded, weights=weight, minlength=n_welded))
+    assert np.array_equal(count, np.bincount(corner_welded, minlength=n_welded))
+    assert not count[-5:].any()

@@ -97,3 +97,28 @@ def assign_shading_vertices(group_start, group_corners, corner_normals):
                 count += 1
             corner_vertex[ca] = found
     return corner_vertex, first_corner[:count].copy()
+
+
+@njit(cache=True, nogil=True)
+def welded_vertex_sums(corner_welded, face_normals, corner_weight, n_welded):
+    """Per welded vertex, the weighted sum of the normals of the faces around it, in one pass.
+
+    corner_welded (c,) welded vertex id of each corner; face_normals (m,3) unit; corner_weight (c,)
+    the weight of corner c's face at that corner. Returns (sums (w,3) float64, weight_sums (w,)
+    float64, corner_count (w,) int64). Corners are added in corner order, so the sums are bit for
+    bit those of np.bincount(corner_welded, weights=...) over the repeated face normals, without
+    the (c,3) temporaries (a third of the preparation time of a 1.3M-face mesh).
+    """
+    sums = np.zeros((n_welded, 3))
+    weight_sums = np.zeros(n_welded)
+    corner_count = np.zeros(n_welded, np.int64)
+    for c in range(corner_welded.shape[0]):
+        v = corner_welded[c]
+        f = c // 3
+        w = corner_weight[c]
+        sums[v, 0] += face_normals[f, 0] * w
+        sums[v, 1] += face_normals[f, 1] * w
+        sums[v, 2] += face_normals[f, 2] * w
+        weight_sums[v] += w
+        corner_count[v] += 1
+    return sums, weight_sums, corner_count
