@@ -151,15 +151,11 @@ class Mesh:
 
     @cached_property
     def signed_volume(self) -> float:
+        from polyshade.kernels.normals import signed_volume_sum
+
         # About the bounding box centre: the same volume, without cancellation far from the origin.
         centre = 0.5 * (self.bounds[0] + self.bounds[1])
-        p = self.vertices - centre
-        a, b, c = (p[self.triangles[:, k]] for k in range(3))
-        # sum of a . (b x c), by components (np.cross on (m, 3) arrays is several times slower)
-        det = (a[:, 0] * (b[:, 1] * c[:, 2] - b[:, 2] * c[:, 1])
-               + a[:, 1] * (b[:, 2] * c[:, 0] - b[:, 0] * c[:, 2])
-               + a[:, 2] * (b[:, 0] * c[:, 1] - b[:, 1] * c[:, 0]))
-        return float(det.sum() / 6.0)
+        return float(signed_volume_sum(self.vertices, self.triangles, centre) / 6.0)
 
     @cached_property
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from polyshade.errors import MeshError, SceneError
+from polyshade.kernels import normals as normal_kernels
 from polyshade.kernels.normals import assign_shading_vertices, crease_corner_sums, welded_vertex_sums
 
 NORMAL_MODES = ("mean", "area", "angle", "file")
@@ -56,15 +57,11 @@ def face_normals_and_cross(vertices: np.ndarray, triangles: np.ndarray) -> tuple
     vertices (n,3) float64 world space, triangles (m,3) int into vertices. The cross product is
     cross(v1 - v0, v2 - v0), twice the area-weighted normal.
     """
-    v0 = vertices[triangles[:, 0]]
-    e1 = vertices[triangles[:, 1]] - v0
-    e2 = vertices[triangles[:, 2]] - v0
-    # By components: the same products and differences as np.cross, several times faster on (m, 3).
-    cross = np.empty_like(e1)
-    cross[:, 0] = e1[:, 1] * e2[:, 2] - e1[:, 2] * e2[:, 1]
-    cross[:, 1] = e1[:, 2] * e2[:, 0] - e1[:, 0] * e2[:, 2]
-    cross[:, 2] = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
-    unit, _ = _normalize_rows(cross, 0.0)
+    vertices = np.ascontiguousarray(vertices, dtype=np.float64)
+    triangles = np.ascontiguousarray(triangles)
+    unit = np.empty((len(triangles), 3))
+    cross = np.empty((len(triangles), 3))
+    normal_kernels.face_normals(vertices, triangles, unit, cross)
     return unit, cross
 
 
@@ -105,15 +102,24 @@ def _row_lengths(vectors: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _normalize_rows(vectors: np.ndarray, min_length) -> tuple[np.ndarray, np.ndarray]:
-    """Rows divided by their length, and a mask of the rows longer than min_length (others left 0)."""
-    length, scaled = _row_lengths(vectors)
-    ok = ~np.isnan(length) & (length > min_length) & (length > 0.0)
-    unit = np.zeros_like(vectors)
-    # Divide the scaled rows (length in [1, sqrt 3]) so that a length that overflowed to inf
-    # (rows near the float64 limit) still gives the right direction.
-    scaled_length = np.sqrt(np.einsum("ij,ij->i", scaled, scaled))
-    np.divide(scaled, scaled_length[:, None], out=unit, where=ok[:, None])
+    """Rows divided by their length, and a mask of the rows longer than min_length (others left 0).
+
+    min_length: a number, or one per row. Scale-safe like _row_lengths (see kernels.normals.unit_row).
+    """
+    vectors = np.ascontiguousarray(vectors, dtype=np.float64)
+    limits = np.ascontiguousarray(np.broadcast_to(np.asarray(min_length, dtype=np.float64), (len(vectors),)))
+    unit = np.empty_like(vectors)
+    ok = np.empty(len(vectors), dtype=bool)
+    normal_kernels.normalize_rows(vectors, limits, unit, ok)
     return unit, ok
+
+
+def _welded_vertex_sums(corner_welded, face_unit, weight, n_welded):
+    """(sums (w,3), weight_sums (w,), corner_count (w,)) of kernels.normals.welded_vertex_sums."""
+    sums, weight_sums = np.empty((n_welded, 3)), np.empty(n_welded)
+    corner_count = np.empty(n_welded, np.int64)
+    welded_vertex_sums(corner_welded, face_unit, weight, sums, weight_sums, corner_count)
+    return sums, weight_sums, corner_count
 
 
 def _corner_groups(corner_welded: np.ndarray, n_welded: int) -> tuple[np.ndarray, np.ndarray]:
@@ -150,7 +156,7 @@ def _averaged_corner_normals(mode, vertices, triangles, corner_welded, n_welded,
     weight = _corner_weights(mode, vertices, triangles, cross, face_unit)
     if crease_angle is None:
         # Every face at the vertex: one sum per welded vertex, shared by its corners.
-        sums, weight_sums, _ = welded_vertex_sums(corner_welded, face_unit, weight, n_welded)
+        sums, weight_sums, _ = _welded_vertex_sums(corner_welded, face_unit, weight, n_welded)
         sums = sums[corner_welded]
         weight_sums = weight_sums[corner_welded]
     else:
@@ -298,7 +304,7 @@ def _shared_vertex_normals(mode, vertices, triangles, corner_welded, n_welded, f
     path splits those vertices).
     """
     weight = _corner_weights(mode, vertices, triangles, cross, face_unit)
-    sums, weight_sums, corner_count = welded_vertex_sums(corner_welded, face_unit, weight, n_welded)
+    sums, weight_sums, corner_count = _welded_vertex_sums(corner_welded, face_unit, weight, n_welded)
     used = corner_count > 0
     normals, ok = _normalize_rows(sums, RELATIVE_CANCELLATION * weight_sums)
     if not np.all(ok[used]):

@@ -211,17 +211,67 @@ def test_real_mesh_shading_is_finite_and_unit():
 
 
 def test_welded_vertex_sums_are_bincounts_bit_for_bit():
-    from polyshade.kernels.normals import welded_vertex_sums
+    from polyshade.normals import _welded_vertex_sums
 
     rng = np.random.default_rng(11)
     n_welded, m = 50, 400
     corner_welded = rng.integers(0, n_welded - 5, 3 * m).astype(np.int32)  # the last 5 unused
     face_normals = rng.normal(size=(m, 3))
     weight = rng.uniform(0.0, 3.0, 3 * m)
-    sums, weight_sums, count = welded_vertex_sums(corner_welded, face_normals, weight, n_welded)
+    sums, weight_sums, count = _welded_vertex_sums(corner_welded, face_normals, weight, n_welded)
     contrib = np.repeat(face_normals, 3, axis=0) * weight[:, None]
     expected = np.stack([np.bincount(corner_welded, weights=contrib[:, j], minlength=n_welded) for j in range(3)], axis=1)
     assert np.array_equal(sums, expected)
     assert np.array_equal(weight_sums, np.bincount(corner_welded, weights=weight, minlength=n_welded))
     assert np.array_equal(count, np.bincount(corner_welded, minlength=n_welded))
     assert not count[-5:].any()
+
+
+def _unit_rows_reference(vectors, min_length):
+    """The scale-safe normalisation written with numpy: divide by the largest |component|, then by
+    the length, adding the squares as (x^2 + z^2) + y^2 like the kernel."""
+    scale = np.max(np.abs(vectors), axis=1)
+    usable = np.isfinite(scale) & (scale > 0.0)
+    safe = np.where(usable, scale, 1.0)
+    s = np.where(usable[:, None], vectors / safe[:, None], 0.0)
+    scaled_length = np.sqrt((s[:, 0] * s[:, 0] + s[:, 2] * s[:, 2]) + s[:, 1] * s[:, 1])
+    with np.errstate(over="ignore"):
+        length = scaled_length * safe
+    ok = usable & (length > min_length) & (length > 0.0)
+    unit = np.zeros_like(vectors)
+    np.divide(s, scaled_length[:, None], out=unit, where=ok[:, None])
+    return unit, ok
+
+
+@pytest.mark.parametrize("scale", [1.0, 1e-160, 1e-80, 1e78, 1e150, 1e300])
+def test_face_normals_kernel_matches_the_numpy_formula_bit_for_bit(scale):
+    from polyshade.normals import face_normals_and_cross
+
+    rng = np.random.default_rng(7)
+    vertices = rng.normal(size=(300, 3)) * scale
+    triangles = rng.integers(0, 300, (500, 3)).astype(np.int32)
+    triangles[:5, 1] = triangles[:5, 0]  # zero-area faces
+    unit, cross = face_normals_and_cross(vertices, triangles)
+    e1 = vertices[triangles[:, 1]] - vertices[triangles[:, 0]]
+    e2 = vertices[triangles[:, 2]] - vertices[triangles[:, 0]]
+    with np.errstate(over="ignore", invalid="ignore"):  # 1e300: the products overflow
+        expected_cross = np.stack([e1[:, 1] * e2[:, 2] - e1[:, 2] * e2[:, 1], e1[:, 2] * e2[:, 0] - e1[:, 0] * e2[:, 2],
+                                   e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]], axis=1)
+    assert np.array_equal(cross, expected_cross, equal_nan=True)  # 1e300: products overflow
+    assert np.array_equal(unit, _unit_rows_reference(expected_cross, 0.0)[0])
+    assert not unit[:5].any()
+    ok = np.any(unit != 0.0, axis=1)
+    assert np.allclose(np.linalg.norm(unit[ok], axis=1), 1.0, atol=1e-15)
+
+
+def test_normalize_rows_special_values_and_per_row_limits():
+    from polyshade.normals import _normalize_rows
+
+    vectors = np.array([[np.nan, 1, 2], [np.inf, 0, 0], [0, 0, 0], [1e308, 1e308, 1e308], [-0.0, 3e-320, 0],
+                        [1, 2, 3], [1, 2, 3]], float)
+    limits = np.array([0, 0, 0, 0, 0, 3.0, 4.0])  # |(1, 2, 3)| = 3.74
+    unit, ok = _normalize_rows(vectors, limits)
+    expected_unit, expected_ok = _unit_rows_reference(vectors, limits)
+    assert np.array_equal(ok, expected_ok) and list(ok) == [False, False, False, True, True, True, False]
+    assert np.array_equal(unit, expected_unit)
+    assert np.allclose(unit[3], 1 / np.sqrt(3)) and np.array_equal(unit[4], [-0.0, 1.0, 0.0])

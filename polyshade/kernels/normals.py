@@ -1,9 +1,14 @@
-"""Compiled loops of the normal computation that numpy cannot express without O(valence^2) memory.
+"""Compiled loops of the normal computation: what numpy cannot express without O(valence^2) memory
+(the crease-angle kernels), and one-pass versions of what numpy did with several (m,3)
+temporaries (face normals, vertex sums, normalisation: most of the preparation time of a
+1.3M-face mesh).
 
-Both kernels walk the corners of a mesh grouped by welded vertex (CSR layout: the corners of welded
-vertex ``w`` are ``group_corners[group_start[w]:group_start[w + 1]]``, in increasing corner order).
-A corner is ``3 * face + k`` for corner ``k`` of triangle ``face``. Plain contiguous arrays in and out.
+The crease kernels walk the corners of a mesh grouped by welded vertex (CSR layout: the corners of
+welded vertex ``w`` are ``group_corners[group_start[w]:group_start[w + 1]]``, in increasing corner
+order). A corner is ``3 * face + k`` for corner ``k`` of triangle ``face``. Plain contiguous arrays
+in and out.
 """
+import math
 
 import numpy as np
 from numba import njit
@@ -100,18 +105,18 @@ def assign_shading_vertices(group_start, group_corners, corner_normals):
 
 
 @njit(cache=True, nogil=True)
-def welded_vertex_sums(corner_welded, face_normals, corner_weight, n_welded):
+def welded_vertex_sums(corner_welded, face_normals, corner_weight, sums, weight_sums, corner_count):
     """Per welded vertex, the weighted sum of the normals of the faces around it, in one pass.
 
     corner_welded (c,) welded vertex id of each corner; face_normals (m,3) unit; corner_weight (c,)
-    the weight of corner c's face at that corner. Returns (sums (w,3) float64, weight_sums (w,)
-    float64, corner_count (w,) int64). Corners are added in corner order, so the sums are bit for
-    bit those of np.bincount(corner_welded, weights=...) over the repeated face normals, without
-    the (c,3) temporaries (a third of the preparation time of a 1.3M-face mesh).
+    the weight of corner c's face at that corner. Outputs, zeroed here: sums (w,3) float64,
+    weight_sums (w,) float64, corner_count (w,) int64. Corners are added in corner order, so the
+    sums are bit for bit those of np.bincount(corner_welded, weights=...) over the repeated face
+    normals, without the (c,3) temporaries (a third of the preparation time of a 1.3M-face mesh).
     """
-    sums = np.zeros((n_welded, 3))
-    weight_sums = np.zeros(n_welded)
-    corner_count = np.zeros(n_welded, np.int64)
+    sums[:] = 0.0
+    weight_sums[:] = 0.0
+    corner_count[:] = 0
     for c in range(corner_welded.shape[0]):
         v = corner_welded[c]
         f = c // 3
@@ -121,4 +126,95 @@ def welded_vertex_sums(corner_welded, face_normals, corner_weight, n_welded):
         sums[v, 2] += face_normals[f, 2] * w
         weight_sums[v] += w
         corner_count[v] += 1
-    return sums, weight_sums, corner_count
+
+
+@njit(cache=True)
+def unit_row(x, y, z, min_length):
+    """(ux, uy, uz, ok): (x, y, z) divided by its length, and whether the length is above
+    min_length (and above 0, and finite); (0, 0, 0, False) otherwise.
+
+    Scale-safe as polyshade.normals._row_lengths explains: the components are divided by the
+    largest |component| before squaring, so lengths near 1e-160 or 1e160 do not underflow or
+    overflow.
+    """
+    ax = abs(x)
+    ay = abs(y)
+    az = abs(z)
+    if ax != ax or ay != ay or az != az:
+        return 0.0, 0.0, 0.0, False  # a NaN component: length NaN
+    scale = max(ax, max(ay, az))
+    if scale == 0.0 or scale == np.inf:
+        return 0.0, 0.0, 0.0, False  # zero length, or an infinite component (length NaN)
+    sx = x / scale
+    sy = y / scale
+    sz = z / scale
+    # (x^2 + z^2) + y^2: the order in which numpy's einsum("ij,ij->i") adds three products, which
+    # the numpy formulation this replaced used; so the normals, and the images, kept their bits.
+    scaled_length = math.sqrt((sx * sx + sz * sz) + sy * sy)
+    length = scaled_length * scale
+    if not (length > min_length and length > 0.0):
+        return 0.0, 0.0, 0.0, False
+    return sx / scaled_length, sy / scaled_length, sz / scaled_length, True
+
+
+@njit(cache=True, nogil=True)
+def face_normals(vertices, triangles, unit, cross):
+    """Per face: cross = (v1 - v0) x (v2 - v0) and its unit vector ([0, 0, 0] for zero area).
+
+    vertices (n,3) float64, triangles (m,3) int; unit and cross (m,3) float64 outputs. One pass,
+    the same products and differences as the numpy formulation it replaced (bit for bit).
+    """
+    for f in range(triangles.shape[0]):
+        a = triangles[f, 0]
+        b = triangles[f, 1]
+        c = triangles[f, 2]
+        e1x = vertices[b, 0] - vertices[a, 0]
+        e1y = vertices[b, 1] - vertices[a, 1]
+        e1z = vertices[b, 2] - vertices[a, 2]
+        e2x = vertices[c, 0] - vertices[a, 0]
+        e2y = vertices[c, 1] - vertices[a, 1]
+        e2z = vertices[c, 2] - vertices[a, 2]
+        cx = e1y * e2z - e1z * e2y
+        cy = e1z * e2x - e1x * e2z
+        cz = e1x * e2y - e1y * e2x
+        cross[f, 0] = cx
+        cross[f, 1] = cy
+        cross[f, 2] = cz
+        ux, uy, uz, _ = unit_row(cx, cy, cz, 0.0)
+        unit[f, 0] = ux
+        unit[f, 1] = uy
+        unit[f, 2] = uz
+
+
+@njit(cache=True, nogil=True)
+def normalize_rows(vectors, min_length, unit, ok):
+    """unit[i], ok[i] = unit_row(*vectors[i], min_length[i]) for every row: (n,3), (n,), (n,3), (n,) bool."""
+    for i in range(vectors.shape[0]):
+        ux, uy, uz, good = unit_row(vectors[i, 0], vectors[i, 1], vectors[i, 2], min_length[i])
+        unit[i, 0] = ux
+        unit[i, 1] = uy
+        unit[i, 2] = uz
+        ok[i] = good
+
+
+@njit(cache=True, nogil=True)
+def signed_volume_sum(vertices, triangles, centre):
+    """Six times the signed volume enclosed by the triangles: sum of a . (b x c) over the faces, with
+    a, b, c the corners relative to `centre` (3,) (a point near the mesh: no cancellation for meshes
+    far from the origin). Summed face by face in order, in one pass without (m,3) gathers."""
+    total = 0.0
+    for f in range(triangles.shape[0]):
+        i = triangles[f, 0]
+        j = triangles[f, 1]
+        k = triangles[f, 2]
+        ax = vertices[i, 0] - centre[0]
+        ay = vertices[i, 1] - centre[1]
+        az = vertices[i, 2] - centre[2]
+        bx = vertices[j, 0] - centre[0]
+        by = vertices[j, 1] - centre[1]
+        bz = vertices[j, 2] - centre[2]
+        cx = vertices[k, 0] - centre[0]
+        cy = vertices[k, 1] - centre[1]
+        cz = vertices[k, 2] - centre[2]
+        total += ax * (by * cz - bz * cy) + ay * (bz * cx - bx * cz) + az * (bx * cy - by * cx)
+    return total
