@@ -160,6 +160,11 @@ VISIBILITY_PASS_DEPTH_COMPLEXITY = 2.5
 VISIBILITY_PASS = "auto"
 CLASSIFY_CHUNKS = 16
 
+# The raster stage's work estimate (see _render): a drawn triangle's set-up counts as this many
+# covered pixels, and a band gets at least this much work (below it, fewer bands than threads).
+RASTER_SETUP_PIXELS = 20
+MIN_RASTER_WORK_PER_BAND = 65536
+
 
 def _depth_complexity(chunk_extent):
     """Estimated overdraw of the faces to draw, from classify_triangles' per-chunk extents: their
@@ -307,13 +312,16 @@ def _render(mesh, scene, aovs, quantized):
                            and not _drawn_front_to_back(chunk_counts, chunk_extent))
     else:
         visibility_pass = n_channels > 0 and VISIBILITY_PASS == "always"
-    n_bands = max(1, min(workers.current_threads(), height))
+    # Raster work: pixels the drawn faces cover (the classifier's area sum) and their set-up,
+    # roughly 20 pixels' worth each; below two parts' minimum, one band (workers.parts_for).
+    raster_work = float(chunk_extent[:, clip_kernels.EXTENT_AREA].sum()) + RASTER_SETUP_PIXELS * n_draw
+    n_bands = min(height, workers.parts_for(int(raster_work), MIN_RASTER_WORK_PER_BAND))
     depth = np.empty((height, width))
     tri_id, gbuf = _scratch_buffers(height, width, n_channels)
     counters = np.zeros((n_bands, 2), np.int64)
     rasterize(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels,
-              extra_channels_back, draw_tris, draw_facing, draw_rows, scene.perspective_correct, visibility_pass, n_bands,
-              depth, tri_id, gbuf, counters)
+              extra_channels_back, draw_tris, draw_facing, draw_rows, scene.perspective_correct, visibility_pass,
+              n_bands, depth, tri_id, gbuf, counters)
     timer.lap("raster")
 
     # 5. shade stage: every pixel written once.
@@ -365,6 +373,7 @@ def _render(mesh, scene, aovs, quantized):
         "depth_complexity_estimate": round(depth_complexity, 3),
         "visibility_pass": bool(visibility_pass),
         "threads": workers.current_threads(),
+        "raster_bands": int(n_bands),
         "seconds": timer.seconds,
     }
     if quantized:

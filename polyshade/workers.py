@@ -64,6 +64,14 @@ def threads(n: int | None):
         _setting.n = previous
 
 
+def parts_for(n_items: int, min_items_per_part: int) -> int:
+    """How many parts to split n_items into: one per current thread, but none smaller than
+    min_items_per_part (at least 1). Handing a part to another thread and waiting for it costs
+    about 0.1 ms here, more than a small part's work: a 512x512 frame of 80 triangles took
+    2.5 ms on 2 threads against 1.8 ms on one before its kernels ran small work in one part."""
+    return max(1, min(current_threads(), n_items // max(1, min_items_per_part)))
+
+
 def _pool(n_workers: int) -> ThreadPoolExecutor:
     with _pools_lock:
         pool = _pools.get(n_workers)

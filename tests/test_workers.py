@@ -96,3 +96,23 @@ def test_parts_the_pool_refuses_run_in_the_calling_thread(monkeypatch):
         workers.run_parts(_record, 5, seen, lock)
     assert sorted(p for p, _, _ in seen) == list(range(5))
     assert {ident for _, _, ident in seen} == {threading.get_ident()}
+
+
+@pytest.mark.parametrize("n_items,min_items,threads,expected", [
+    (0, 100, 2, 1), (99, 100, 2, 1), (250, 100, 2, 2), (10**6, 100, 2, 2), (10**6, 100, 4, 4), (350, 100, 8, 3)])
+def test_parts_for_never_makes_parts_smaller_than_asked(n_items, min_items, threads, expected):
+    with workers.threads(threads):
+        assert workers.parts_for(n_items, min_items) == expected
+
+
+def test_small_frames_run_in_one_part_and_large_ones_use_every_thread():
+    from polyshade import Mesh, load_scene
+    from polyshade.pipeline import render_frame
+    from polyshade.primitives import icosphere
+
+    sphere = Mesh.from_arrays(*icosphere(1))
+    small = render_frame(sphere, load_scene({"width": 64, "height": 48, "camera": {"eye": [0, 0, 3]}}), threads=2)
+    large = render_frame(sphere, load_scene({"width": 1024, "height": 768, "camera": {"eye": [0, 0, 3]}}), threads=2)
+    assert small.stats["raster_bands"] == 1 and large.stats["raster_bands"] == 2
+    assert np.array_equal(large.coverage, render_frame(
+        sphere, load_scene({"width": 1024, "height": 768, "camera": {"eye": [0, 0, 3]}}), threads=1).coverage)

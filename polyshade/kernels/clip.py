@@ -14,7 +14,7 @@ into the extra vertices the clipper made (index k + e).
 import numpy as np
 from numba import njit
 
-from ..workers import current_threads, run_parts
+from ..workers import parts_for, run_parts
 
 from .edgewalk import HALF, SUBPIXEL, ceil_div, snap
 
@@ -44,6 +44,10 @@ N_STATUS = 6
 
 MAX_POLY = 9          # a triangle clipped by 5 planes has at most 3 + 5 vertices (+1 slack)
 
+# Work per part at least (polyshade.workers.parts_for): about 0.2 ms each.
+MIN_VERTICES_PER_PART = 16384
+MIN_FACES_PER_PART = 8192
+
 
 def guard_factors(width, height):
     """(gx, gy): the guard band is |x| <= gx * w, |y| <= gy * w in clip space."""
@@ -52,7 +56,7 @@ def guard_factors(width, height):
 
 def project_vertices(positions, view_projection, width, height, gx, gy, clip, screen, fixed, outcode):
     """project_vertices_part() for every vertex, a range of vertices per current thread (polyshade.workers)."""
-    run_parts(project_vertices_part, max(1, min(current_threads(), positions.shape[0])), positions, view_projection,
+    run_parts(project_vertices_part, parts_for(positions.shape[0], MIN_VERTICES_PER_PART), positions, view_projection,
               width, height, gx, gy, clip, screen, fixed, outcode)
 
 
@@ -146,8 +150,9 @@ EXTENT_DEPTH = 5      # summed z_ndc of their first corners (with the ST_DRAW co
 def classify_triangles(clip, screen, fixed, outcode, triangles, cull_back, width, height, n_chunks, status, facing,
                        face_rows, chunk_counts, chunk_extent):
     """classify_triangles_part() for every chunk, spread over the current threads (polyshade.workers)."""
-    run_parts(classify_triangles_part, max(1, min(current_threads(), n_chunks)), clip, screen, fixed, outcode,
-              triangles, cull_back, width, height, n_chunks, status, facing, face_rows, chunk_counts, chunk_extent)
+    n_parts = min(n_chunks, parts_for(triangles.shape[0], MIN_FACES_PER_PART))
+    run_parts(classify_triangles_part, n_parts, clip, screen, fixed, outcode, triangles, cull_back, width, height,
+              n_chunks, status, facing, face_rows, chunk_counts, chunk_extent)
 
 
 @njit(cache=True, nogil=True, error_model="numpy")

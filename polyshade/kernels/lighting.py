@@ -18,7 +18,7 @@ import math
 import numpy as np
 from numba import njit
 
-from ..workers import current_threads, run_parts
+from ..workers import parts_for, run_parts
 
 # Layout of the `material` vector.
 M_EYE = 0            # 0..2  eye position, world space
@@ -167,6 +167,9 @@ def illuminate(px, py, pz, nx, ny, nz, cr, cg, cb, material, lights):
     return r, g, b
 
 
+# Points lit per part at least (polyshade.workers.parts_for): about 0.1 ms of work.
+MIN_POINTS_PER_PART = 4096
+
 # illuminate_points' `only` argument meaning "every point".
 EVERY_POINT = np.zeros(0, np.uint8)
 
@@ -180,7 +183,7 @@ def illuminate_points(positions, normals, colors, flip, material, lights, clamp,
     intensities, SPEC). only: (k,) uint8, light just the points where it is nonzero (out is left
     as it was elsewhere), or EVERY_POINT. out: (k, 3) float64, written.
     """
-    run_parts(illuminate_points_part, max(1, min(current_threads(), positions.shape[0])), positions, normals, colors,
+    run_parts(illuminate_points_part, parts_for(positions.shape[0], MIN_POINTS_PER_PART), positions, normals, colors,
               flip, material, lights, clamp, only, out)
 
 

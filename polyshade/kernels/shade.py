@@ -10,7 +10,7 @@ import math
 import numpy as np
 from numba import njit
 
-from ..workers import current_threads, run_parts
+from ..workers import parts_for, run_parts
 from .lighting import illuminate
 
 # An interpolated normal shorter than this cannot be normalised reliably (SPEC: fall back to the face normal).
@@ -52,12 +52,15 @@ def quantize_value(value):
 def resolve(how, tri_id, gbuf, copy_from, normal_at, position_at, color_at, colors, draw_face, draw_facing,
             face_normals, material, lights, background, quantized, out, out_8bit):
     """resolve_band() over the whole frame, a band of rows per current thread (polyshade.workers)."""
-    run_parts(resolve_band, _n_bands(tri_id), how, tri_id, gbuf, copy_from, normal_at, position_at, color_at, colors,
-              draw_face, draw_facing, face_normals, material, lights, background, quantized, out, out_8bit)
+    run_parts(resolve_band, _n_bands(tri_id, how == RESOLVE_PHONG), how, tri_id, gbuf, copy_from, normal_at,
+              position_at, color_at, colors, draw_face, draw_facing, face_normals, material, lights, background,
+              quantized, out, out_8bit)
 
 
-def _n_bands(tri_id):
-    return max(1, min(current_threads(), tri_id.shape[0]))
+def _n_bands(tri_id, lit=False):
+    # Pixels per band at least (polyshade.workers.parts_for): copying a 512x512 frame (0.8 ms) was
+    # no faster on two threads than on one; lighting every pixel (Phong) costs ten times as much.
+    return min(tri_id.shape[0], parts_for(tri_id.size, 32768 if lit else 262144))
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -132,8 +135,8 @@ def surface_normal(gbuf, row, i, normal_at, t, draw_face, draw_facing, face_norm
 
 def surface_normals(tri_id, gbuf, normal_at, draw_face, draw_facing, face_normals, out):
     """surface_normals_band() over the whole frame, a band of rows per current thread."""
-    run_parts(surface_normals_band, _n_bands(tri_id), tri_id, gbuf, normal_at, draw_face, draw_facing, face_normals,
-              out)
+    run_parts(surface_normals_band, _n_bands(tri_id, True), tri_id, gbuf, normal_at, draw_face, draw_facing,
+              face_normals, out)
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
