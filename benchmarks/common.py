@@ -8,8 +8,7 @@ Timing rules (the machine is a shared, noisy 2-core box):
 - frame time is the wall time of `render_frame` with the mesh prepared once (`mesh.shading(...)`
   called before timing), JIT compile excluded (all kernels are compiled or loaded from the cache
   by a warm-up before anything is timed; compile time itself is measured in `benchmarks.jit`);
-- the thread count is always passed explicitly: `render_frame(threads=n)` sets Numba's thread
-  count for the process, and it stays set for later calls.
+- the thread count is always passed explicitly (`render_frame(threads=n)`, that frame only).
 """
 import datetime
 import gc

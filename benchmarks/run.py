@@ -20,7 +20,7 @@ if __package__ in (None, ""):  # run as a script: python benchmarks/run.py
 from benchmarks import common  # noqa: E402
 from benchmarks.common import Config, fmt, fmt_ms, log, markdown_table, short_count  # noqa: E402
 
-PARTS = ("accuracy", "scaling", "threads", "peers", "jit")
+PARTS = ("accuracy", "scaling", "threads", "peers", "jit", "process")
 
 FULL = Config(
     name="full",
@@ -145,6 +145,21 @@ def main(argv=None):
         elif "jit" in parts:
             log("JIT compile time: skipped in quick mode (a fresh process compiling everything takes ~15 s); "
                 "run --full or --parts jit --full")
+
+    with _part(report, 'process', out):
+        if "process" in parts and cfg.jit:
+            from benchmarks import process
+
+            t0 = time.perf_counter()
+            log("whole processes (warm render, --help, mesh preparation, peak memory) ...")
+            pr = process.run()
+            data["process"] = pr
+            write(out / "process.md", header("Whole processes") + process.__doc__.strip() + "\n\n"
+                  + process.table(pr))
+            report["sections"].append(("Whole processes", process.table(pr), "process.md"))
+            report["timings"]["process"] = time.perf_counter() - t0
+        elif "process" in parts:
+            log("whole processes: skipped in quick mode (about a minute of child processes); run --full")
 
     with _part(report, 'accuracy', out):
         if "accuracy" in parts:
