@@ -164,6 +164,12 @@ CLASSIFY_CHUNKS = 16
 # covered pixels, and a band gets at least this much work (below it, fewer bands than threads).
 RASTER_SETUP_PIXELS = 20
 MIN_RASTER_WORK_PER_BAND = 65536
+# Cache-sized bands under overdraw (_cache_bands): above this depth complexity, bands of at most
+# BAND_CACHE_BYTES of buffers each, as long as every band's scan of the draw list (a triangle
+# skipped counts as BAND_SCAN_PIXELS pixels of work) stays a small part of the raster work.
+CACHE_BANDS_DEPTH_COMPLEXITY = 1.5
+BAND_CACHE_BYTES = 2 * 1024 * 1024
+BAND_SCAN_PIXELS = 50
 
 
 def _depth_complexity(chunk_extent):
@@ -177,6 +183,23 @@ def _depth_complexity(chunk_extent):
     cols = box[:, clip_kernels.EXTENT_COL1].max() - box[:, clip_kernels.EXTENT_COL0].min()
     rows = box[:, clip_kernels.EXTENT_ROW1].max() - box[:, clip_kernels.EXTENT_ROW0].min()
     return area / (cols * rows)
+
+
+def _cache_bands(depth_complexity, width, height, n_channels, n_draw, raster_work):
+    """How many row bands keep a band's buffers in the cache while its pixels are drawn over.
+
+    Under overdraw every layer sweeps the same pixels again; a band whose depth, triangle-id and
+    channel rows (8 + 4 + 8 * channels bytes a pixel) fit in BAND_CACHE_BYTES is swept from the
+    cache instead of memory (32 layers at 1080p on one thread: 200-260 ms in one band, 55 ms in
+    two). Each band reads the whole draw list to find its triangles, so the bands stay few enough
+    for that scan to cost a small part of the pixels' work. 1 when the faces barely overlap.
+    """
+    if depth_complexity <= CACHE_BANDS_DEPTH_COMPLEXITY:
+        return 1
+    rows = max(1, BAND_CACHE_BYTES // (width * (12 + 8 * n_channels)))
+    wanted = -(-height // rows)
+    affordable = int(raster_work // (BAND_SCAN_PIXELS * max(n_draw, 1)))
+    return max(1, min(wanted, affordable))
 
 
 def _drawn_front_to_back(chunk_counts, chunk_extent):
@@ -315,7 +338,8 @@ def _render(mesh, scene, aovs, quantized):
     # Raster work: pixels the drawn faces cover (the classifier's area sum) and their set-up,
     # roughly 20 pixels' worth each; below two parts' minimum, one band (workers.parts_for).
     raster_work = float(chunk_extent[:, clip_kernels.EXTENT_AREA].sum()) + RASTER_SETUP_PIXELS * n_draw
-    n_bands = min(height, workers.parts_for(int(raster_work), MIN_RASTER_WORK_PER_BAND))
+    n_bands = min(height, max(workers.parts_for(int(raster_work), MIN_RASTER_WORK_PER_BAND),
+                              _cache_bands(depth_complexity, width, height, n_channels, n_draw, raster_work)))
     depth = np.empty((height, width))
     tri_id, gbuf = _scratch_buffers(height, width, n_channels)
     counters = np.zeros((n_bands, 2), np.int64)

@@ -289,3 +289,26 @@ def test_visibility_pass_is_chosen_for_overdraw_drawn_back_to_front(order, expec
     assert frame.stats["visibility_pass"] is expected
     for threads in (1, 2):
         assert render_frame(mesh, _scene("phong"), threads=threads).stats["visibility_pass"] is expected
+
+
+def test_overdraw_uses_cache_sized_bands_with_the_same_image(monkeypatch):
+    import polyshade.pipeline as pipeline
+
+    # 12 full-screen quads stacked back to front: depth complexity 12.
+    quads = []
+    for k in range(12):
+        z = -1.0 + 0.1 * k
+        quads.append([[-3, -3, z], [3, -3, z], [3, 3, z], [-3, 3, z]])
+    vertices = np.array(quads, float).reshape(-1, 3)
+    triangles = np.array([[4 * k, 4 * k + 1, 4 * k + 2] for k in range(12)] +
+                         [[4 * k, 4 * k + 2, 4 * k + 3] for k in range(12)])
+    mesh = Mesh.from_arrays(vertices, triangles)
+    scene = load_scene({"mode": "gouraud", "width": 1024, "height": 768, "cull": "none",
+                        "camera": {"eye": [0, 0, 3], "target": [0, 0, 0]}})
+    banded = render_frame(mesh, scene, threads=2)
+    assert banded.stats["depth_complexity_estimate"] > 10
+    assert banded.stats["raster_bands"] > 2
+    monkeypatch.setattr(pipeline, "_cache_bands", lambda *args: 1)
+    plain = render_frame(mesh, scene, threads=2)
+    assert plain.stats["raster_bands"] <= 2
+    assert np.array_equal(banded.intensity, plain.intensity) and np.array_equal(banded.depth, plain.depth)
