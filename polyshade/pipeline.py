@@ -11,7 +11,6 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import workers
-
 from .camera import view_projection
 from .errors import MeshError, SceneError
 from .image import quantize, to_output
@@ -190,9 +189,10 @@ def _cache_bands(depth_complexity, width, height, n_channels, n_draw, raster_wor
 
     Under overdraw every layer sweeps the same pixels again; a band whose depth, triangle-id and
     channel rows (8 + 4 + 8 * channels bytes a pixel) fit in BAND_CACHE_BYTES is swept from the
-    cache instead of memory (32 layers at 1080p on one thread: 200-260 ms in one band, 55 ms in
-    two). Each band reads the whole draw list to find its triangles, so the bands stay few enough
-    for that scan to cost a small part of the pixels' work. 1 when the faces barely overlap.
+    cache instead of memory (32 layers at 1080p, raster stage on one thread: gouraud 78-81 ms in
+    36 bands against 112 ms in one). Each band reads the whole draw list to find its triangles, so
+    the bands stay few enough for that scan to cost a small part of the pixels' work. 1 when the
+    faces barely overlap.
     """
     if depth_complexity <= CACHE_BANDS_DEPTH_COMPLEXITY:
         return 1

@@ -5,7 +5,7 @@ never raise for user errors (the Python layer validates first). Each is compiled
 ``cache=True`` so a second process loads it from the on-disk cache.
 
 Numba invalidates a cached kernel only when its own source file changes, not when a function it
-inlines from another file does (shade.resolve inlines lighting.illuminate): after an edit of
+inlines from another file does (shade.resolve_band inlines lighting.illuminate): after an edit of
 lighting.py the cached resolve would keep the old lighting. So on import the sources of this package
 are hashed together, and when the hash differs from the one the cache was built with, the cache
 files are dropped and rebuilt on first use.

@@ -24,9 +24,10 @@ How a triangle is walked (the classic iterative method, made exact where exactne
 - Depth test: strict less-than (a sample at equal depth keeps the triangle drawn first), and
   samples beyond the far plane (z_ndc > 1) are not drawn.
 
-Rows are split into bands; each band is owned by one thread and walks the whole draw list in
-order, drawing only its own rows. The depth buffer never races and the image is bit-identical
-for any number of threads.
+Rows are split into bands (one per thread, or more, cache-sized, under overdraw: the pipeline
+decides); each band is drawn by one thread, which walks the whole draw list in order, skips the
+triangles whose rows (draw_rows) miss the band and draws only its own rows. The depth buffer
+never races and the image is bit-identical for any number of threads or bands.
 """
 import numpy as np
 from numba import njit
@@ -145,7 +146,7 @@ def rasterize_band(band, n_bands, screen, fixed, extra_screen, extra_fixed, chan
             # The corners sorted by y (a tiny fixed network; ties keep their order), as scalars:
             # small arrays here would live in memory, not in registers. Arrays are indexed here,
             # not handed to a helper: a call with an array argument costs an atomic reference
-            # count increment and decrement, which in this loop was a third of the raster time.
+            # count increment and decrement, which in this loop took 46% of the raster's perf samples.
             v0 = draw_tris[t, 0]
             v1 = draw_tris[t, 1]
             v2 = draw_tris[t, 2]
