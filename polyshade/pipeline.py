@@ -189,8 +189,10 @@ def _cache_bands(depth_complexity, width, height, n_channels, n_draw, raster_wor
 
     Under overdraw every layer sweeps the same pixels again; a band whose depth, triangle-id and
     channel rows (8 + 4 + 8 * channels bytes a pixel) fit in BAND_CACHE_BYTES is swept from the
-    cache instead of memory (32 layers at 1080p, raster stage on one thread: gouraud 78-81 ms in
-    36 bands against 112 ms in one). Each band reads the whole draw list to find its triangles, so
+    cache instead of memory. Measured on 32 layers at 1080p, alternated with bands off: once
+    78-81 against 112 ms (gouraud raster stage, one thread), later equal on one thread and 8-16%
+    faster on two (whole frames, none / flat / phong): the gain depends on how much of the shared
+    cache the machine's other work leaves. Each band reads the whole draw list to find its triangles, so
     the bands stay few enough for that scan to cost a small part of the pixels' work. 1 when the
     faces barely overlap.
     """
