@@ -342,20 +342,24 @@ def _render(mesh, scene, aovs, quantized):
     raster_work = float(chunk_extent[:, clip_kernels.EXTENT_AREA].sum()) + RASTER_SETUP_PIXELS * n_draw
     n_bands = min(height, max(workers.parts_for(int(raster_work), MIN_RASTER_WORK_PER_BAND),
                               _cache_bands(depth_complexity, width, height, n_channels, n_draw, raster_work)))
+    # Gouraud into the 8-bit framebuffer: the interpolated channels are the finished colour, so the
+    # edge walker writes the pixels itself and no G-buffer is needed (nor a shade stage).
+    direct = quantized and mode == "gouraud" and layout.copy_from == 0 and n_channels == 3
     depth = np.empty((height, width))
-    tri_id, gbuf = _scratch_buffers(height, width, n_channels)
+    tri_id, gbuf = _scratch_buffers(height, width, 0 if direct else n_channels)
     counters = np.zeros((n_bands, 2), np.int64)
-    rasterize(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels,
-              extra_channels_back, draw_tris, draw_facing, draw_rows, scene.perspective_correct, visibility_pass,
-              n_bands, depth, tri_id, gbuf, counters)
-    timer.lap("raster")
-
-    # 5. shade stage: every pixel written once.
-    coverage = tri_id >= 0
     if quantized:
         intensity, image = np.empty((1, 1, 3)), np.empty((height, width, 3), np.uint8)
     else:
         intensity, image = np.empty((height, width, 3)), np.empty((1, 1, 3), np.uint8)
+    background = np.asarray(scene.background, dtype=np.float64)
+    rasterize(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels,
+              extra_channels_back, draw_tris, draw_facing, draw_rows, scene.perspective_correct, visibility_pass,
+              n_bands, depth, tri_id, gbuf, counters, image if direct else None, background)
+    timer.lap("raster")
+
+    # 5. shade stage: every pixel written once.
+    coverage = tri_id >= 0
     if mode == "flat":
         how = shade_kernels.RESOLVE_TABLE
         colors = _flat_colors(shading, surface_colors, draw_face, draw_facing, material, lights)
@@ -365,9 +369,10 @@ def _render(mesh, scene, aovs, quantized):
         how, colors = shade_kernels.RESOLVE_COPY, material_color(material)
     else:
         how, colors = shade_kernels.RESOLVE_CONSTANT, material_color(material)
-    shade_kernels.resolve(how, tri_id, gbuf, layout.copy_from, layout.normal, layout.position, layout.color,
-                          colors, draw_face, draw_facing, shading.face_normals, material, lights,
-                          np.asarray(scene.background, dtype=np.float64), quantized, intensity, image)
+    if not direct:
+        shade_kernels.resolve(how, tri_id, gbuf, layout.copy_from, layout.normal, layout.position, layout.color,
+                              colors, draw_face, draw_facing, shading.face_normals, material, lights, background,
+                              quantized, intensity, image)
     if scene.wireframe:
         color = np.asarray(scene.wireframe_color, dtype=np.float64)
         if quantized:

@@ -312,3 +312,22 @@ def test_overdraw_uses_cache_sized_bands_with_the_same_image(monkeypatch):
     plain = render_frame(mesh, scene, threads=2)
     assert plain.stats["raster_bands"] <= 2
     assert np.array_equal(banded.intensity, plain.intensity) and np.array_equal(banded.depth, plain.depth)
+
+
+@pytest.mark.parametrize("extra", [{"perspective_correct": False}, {"camera": {"eye": [0.2, 0.1, 1.05], "near": 0.05}},
+                                   {"cull": "none", "camera": {"eye": [0.0, 0.0, 0.5]}}, {"background": [1.0, 0.5, 0.0]}],
+                         ids=["screen-space", "near-clipped", "inside", "background"])
+@pytest.mark.parametrize("visibility", ["never", "always"])
+@pytest.mark.parametrize("threads", [1, 3])
+def test_gouraud_written_straight_to_8_bits_equals_the_float_path(sphere, monkeypatch, extra, visibility, threads):
+    # Gouraud into uint8 skips the G-buffer and the shade stage: the edge walker writes the pixels.
+    import polyshade.pipeline as pipeline
+    from polyshade.image import quantize
+
+    monkeypatch.setattr(pipeline, "VISIBILITY_PASS", visibility)
+    scene = _scene("gouraud", size=(131, 87), **extra)
+    floats = render_frame(sphere, scene, threads=threads)
+    direct = render_frame(sphere, scene, output="uint8", threads=threads)
+    assert floats.coverage.any()
+    assert np.array_equal(direct.image, quantize(floats.intensity))
+    assert np.array_equal(direct.depth, floats.depth)

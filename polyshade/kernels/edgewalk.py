@@ -33,6 +33,7 @@ import numpy as np
 from numba import njit
 
 from ..workers import run_parts
+from .shade import quantize_value
 
 SUBPIXEL = 256           # fixed-point units per pixel
 HALF = SUBPIXEL // 2     # a pixel centre's offset within its pixel, in fixed-point units
@@ -78,17 +79,30 @@ def _edge_start(xa, ya, xb, yb, row):
 
 
 def rasterize(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels, extra_channels_back,
-              draw_tris, draw_facing, draw_rows, perspective, visibility_pass, n_bands, depth, tri_id, gbuf, counters):
-    """rasterize_band() for every band of n_bands, on the current threads (polyshade.workers)."""
+              draw_tris, draw_facing, draw_rows, perspective, visibility_pass, n_bands, depth, tri_id, gbuf, counters,
+              rgb_8bit=None, background=None):
+    """rasterize_band() for every band of n_bands, on the current threads (polyshade.workers).
+
+    rgb_8bit: None, or the (H, W, 3) uint8 framebuffer to write the three channels to directly
+    (see rasterize_band), with background (3,) for the pixels no triangle covers.
+    """
+    direct = rgb_8bit is not None
+    if not direct:
+        rgb_8bit, background = _NO_FRAMEBUFFER, _NO_BACKGROUND
     run_parts(rasterize_band, n_bands, screen, fixed, extra_screen, extra_fixed, channels, channels_back,
               extra_channels, extra_channels_back, draw_tris, draw_facing, draw_rows, perspective, visibility_pass,
-              depth, tri_id, gbuf, counters)
+              depth, tri_id, gbuf, counters, direct, background, rgb_8bit)
+
+
+# Placeholders for rasterize_band's framebuffer arguments when it writes the G-buffer.
+_NO_FRAMEBUFFER = np.zeros((1, 1, 3), np.uint8)
+_NO_BACKGROUND = np.zeros(3)
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def rasterize_band(band, n_bands, screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels,
                    extra_channels_back, draw_tris, draw_facing, draw_rows, perspective, visibility_pass, depth, tri_id,
-                   gbuf, counters):
+                   gbuf, counters, direct_rgb, background, rgb_8bit):
     """Rasterize the draw list into rows [band * H // n_bands, (band + 1) * H // n_bands) of the depth
     buffer, triangle-id buffer and channel buffer; polyshade.workers.run_parts runs the bands.
 
@@ -108,10 +122,14 @@ def rasterize_band(band, n_bands, screen, fixed, extra_screen, extra_fixed, chan
     same bits either way.
     depth: (H, W) float64, set to +inf and then the depth of the visible surface; tri_id: (H, W)
     int32, set to -1 and then the draw-list index of the visible triangle (each band initialises
-    its own rows: no separate pass over the frame); gbuf: (H, W, C) float64, C a multiple of 3 (what
-    the pipeline interpolates is 3-vectors), gets the interpolated channels of the visible triangle
+    its own rows: no separate pass over the frame); gbuf: (H, W, C) float64, C = channels.shape[1], a
+    multiple of 3 (what the pipeline interpolates is 3-vectors; any C when direct_rgb, unused), gets the interpolated channels of the visible triangle
     (untouched where tri_id is -1). counters: (n_bands, 2) int64: samples covered, samples that
     passed the depth test, per band.
+    direct_rgb: the three channels are the finished linear RGB (Gouraud), and go straight into
+    rgb_8bit (H, W, 3) uint8 as SPEC's 8-bit values, the background (3,) where no triangle covers
+    a pixel; gbuf is then unused. This skips the G-buffer's 24 bytes a pixel written here and read
+    back by the shade stage, which for Gouraud only copied them (the same values, the same bits).
 
     Each span is walked once for depth (and 1/w), then once per group of three channels over the
     pixels it won: every interpolated quantity then lives in a register, where one loop over all
@@ -121,15 +139,22 @@ def rasterize_band(band, n_bands, screen, fixed, extra_screen, extra_fixed, chan
     and stored once, because neighbouring bands' counters share a cache line.
     """
     height, width = depth.shape
-    n_channels = gbuf.shape[2]
+    n_channels = channels.shape[1]
     n_mesh = screen.shape[0]
     use_w = perspective and n_channels > 0
     row_lo = band * height // n_bands
     row_hi = (band + 1) * height // n_bands
+    bg0 = quantize_value(background[0])
+    bg1 = quantize_value(background[1])
+    bg2 = quantize_value(background[2])
     for row in range(row_lo, row_hi):
         for i in range(width):
             depth[row, i] = np.inf
             tri_id[row, i] = -1
+            if direct_rgb:
+                rgb_8bit[row, i, 0] = bg0
+                rgb_8bit[row, i, 1] = bg1
+                rgb_8bit[row, i, 2] = bg2
     vals = np.empty((3, max(n_channels, 1)))
     q0 = np.empty(max(n_channels, 1))
     dqdx = np.empty(max(n_channels, 1))
@@ -281,9 +306,14 @@ def rasterize_band(band, n_bands, screen, fixed, extra_screen, extra_fixed, chan
                             for i in range(i0, i1):
                                 if tri_id[row, i] == t:
                                     w = span_w[i - i0]
-                                    gbuf[row, i, first] = c0 * w
-                                    gbuf[row, i, first + 1] = c1 * w
-                                    gbuf[row, i, first + 2] = c2 * w
+                                    if direct_rgb:
+                                        rgb_8bit[row, i, 0] = quantize_value(c0 * w)
+                                        rgb_8bit[row, i, 1] = quantize_value(c1 * w)
+                                        rgb_8bit[row, i, 2] = quantize_value(c2 * w)
+                                    else:
+                                        gbuf[row, i, first] = c0 * w
+                                        gbuf[row, i, first + 1] = c1 * w
+                                        gbuf[row, i, first + 2] = c2 * w
                                 c0 += d0
                                 c1 += d1
                                 c2 += d2
