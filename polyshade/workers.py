@@ -86,7 +86,8 @@ def _forget_pools_after_fork():
     _pools.clear()
 
 
-os.register_at_fork(after_in_child=_forget_pools_after_fork)
+if hasattr(os, "register_at_fork"):  # POSIX; Windows has no fork
+    os.register_at_fork(after_in_child=_forget_pools_after_fork)
 
 
 def _run_range(kernel, parts, n_parts, args):
