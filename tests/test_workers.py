@@ -1,4 +1,5 @@
 """polyshade.workers: parts spread over threads, the per-thread thread count, errors."""
+import os
 import threading
 
 import numpy as np
@@ -116,3 +117,28 @@ def test_small_frames_run_in_one_part_and_large_ones_use_every_thread():
     assert small.stats["raster_bands"] == 1 and large.stats["raster_bands"] == 2
     assert np.array_equal(large.coverage, render_frame(
         sphere, load_scene({"width": 1024, "height": 768, "camera": {"eye": [0, 0, 3]}}), threads=1).coverage)
+
+
+def _render_parts_in_child(queue):
+    seen, lock = [], threading.Lock()
+    with workers.threads(2):
+        workers.run_parts(_record, 4, seen, lock)
+    queue.put(sorted(p for p, _, _ in seen))
+
+
+@pytest.mark.skipif(not hasattr(os, "fork"), reason="needs fork")
+def test_a_forked_child_gets_fresh_pools():
+    import multiprocessing
+
+    with workers.threads(2):  # the parent's pool exists, with a live thread
+        workers.run_parts(_record, 2, [], threading.Lock())
+    context = multiprocessing.get_context("fork")
+    queue = context.Queue()
+    child = context.Process(target=_render_parts_in_child, args=(queue,), daemon=True)
+    child.start()
+    child.join(timeout=30)
+    if child.is_alive():
+        child.kill()
+        pytest.fail("the forked child hung: it submitted to the parent's pool, whose threads it does not have")
+    assert child.exitcode == 0
+    assert queue.get(timeout=5) == [0, 1, 2, 3]
