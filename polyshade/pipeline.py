@@ -433,7 +433,8 @@ def render(mesh, scene, *, alpha=False, float_output=False, threads=None):
     Returns (H, W, 3) uint8 RGB quantised as SPEC.md says (floor(clamp(I, 0, 1) * 255 + 0.5), sRGB
     when scene.srgb), or (H, W, 4) RGBA with alpha 255 where covered when `alpha`; with
     `float_output`, (H, W, 3|4) float64 linear intensities, unclamped (alpha 1.0 / 0.0).
-    `threads` sets Numba's thread count (default: all cores); the image does not depend on it.
+    `threads`: how many threads render (default: all cores, or NUMBA_NUM_THREADS when set); the image
+    does not depend on it.
     """
     if not float_output and not scene.srgb:
         frame = render_frame(mesh, scene, threads=threads, output="uint8")

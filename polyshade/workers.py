@@ -10,10 +10,10 @@ Why not Numba's ``prange``: Numba compiles a prange loop's body twice (the funct
 type inference, then the gufunc it outlines the loop into, with an unsigned index, so every helper
 the body calls gets a second specialisation) and then lowers the gufunc through its parfor
 passes. Measured on the edge walker, the shade stage, the triangle classifier and the vertex
-lighting, that was about 3.5 s of a 10 s first-run compile; a serial kernel compiles once.
-Part kernels are compiled with ``error_model="numpy"``, the model Numba gives a prange body: a
-division by zero gives inf or NaN instead of a check and a raise at every division, which in the
-edge walker's inner loops cost a third of the raster time.
+lighting, that was about 3.5 s of an 11 s first-run compile; a serial kernel compiles once.
+Part kernels are compiled with ``error_model="numpy"``, the model Numba gave them as prange
+bodies (a division by zero gives inf or NaN, with no check and raise at each division), so their
+results are what they were.
 
 The thread count is a per-calling-thread setting (``threads(n)``), like Numba's own, so that
 renders running in several threads at once (the explorer's server) each keep theirs.
