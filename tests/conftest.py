@@ -48,3 +48,20 @@ def meshes_dir():
 def regen_golden(request):
     """True when the run was asked to rewrite the golden images (--regen-golden)."""
     return bool(request.config.getoption("--regen-golden"))
+
+
+@pytest.fixture
+def every_part_split(monkeypatch):
+    """Split every parallel kernel's work into one part per thread however small the frame.
+
+    polyshade keeps small work in one part (polyshade.workers.parts_for), so without this a test
+    comparing thread counts on a small frame would compare one-part runs and could not catch a
+    result that depends on how the work is split.
+    """
+    from polyshade import pipeline
+    from polyshade.kernels import clip, lighting, shade
+
+    for module, name in ((clip, "MIN_VERTICES_PER_PART"), (clip, "MIN_FACES_PER_PART"),
+                         (lighting, "MIN_POINTS_PER_PART"), (shade, "MIN_PIXELS_PER_BAND"),
+                         (shade, "MIN_LIT_PIXELS_PER_BAND"), (pipeline, "MIN_RASTER_WORK_PER_BAND")):
+        monkeypatch.setattr(module, name, 1)

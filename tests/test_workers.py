@@ -63,7 +63,7 @@ def test_thread_count_is_per_calling_thread_and_restored():
     assert workers.current_threads() == default
 
 
-def test_kernel_results_do_not_depend_on_the_thread_count():
+def test_kernel_results_do_not_depend_on_the_thread_count(every_part_split):
     from polyshade.kernels.lighting import EVERY_POINT, illuminate_points, material_color, pack_lighting
     from polyshade.scene import Scene
 

@@ -57,10 +57,14 @@ def resolve(how, tri_id, gbuf, copy_from, normal_at, position_at, color_at, colo
               quantized, out, out_8bit)
 
 
+# Pixels per band at least (polyshade.workers.parts_for): copying a 512x512 frame (0.8 ms) was no
+# faster on two threads than on one; lighting every pixel (Phong) costs ten times as much.
+MIN_PIXELS_PER_BAND = 262144
+MIN_LIT_PIXELS_PER_BAND = 32768
+
+
 def _n_bands(tri_id, lit=False):
-    # Pixels per band at least (polyshade.workers.parts_for): copying a 512x512 frame (0.8 ms) was
-    # no faster on two threads than on one; lighting every pixel (Phong) costs ten times as much.
-    return min(tri_id.shape[0], parts_for(tri_id.size, 32768 if lit else 262144))
+    return min(tri_id.shape[0], parts_for(tri_id.size, MIN_LIT_PIXELS_PER_BAND if lit else MIN_PIXELS_PER_BAND))
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
