@@ -12,7 +12,7 @@ fan of its clipped polygon) whose vertex indices point into the mesh's vertices 
 into the extra vertices the clipper made (index k + e).
 """
 import numpy as np
-from numba import njit
+from .jit import njit
 
 from ..workers import parts_for, run_parts
 

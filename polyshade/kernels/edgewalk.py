@@ -30,7 +30,7 @@ triangles whose rows (draw_rows) miss the band and draws only its own rows. The 
 never races and the image is bit-identical for any number of threads or bands.
 """
 import numpy as np
-from numba import njit
+from .jit import njit
 
 from ..workers import run_parts
 from .shade import quantize_value

@@ -16,7 +16,7 @@ see Python objects.
 import math
 
 import numpy as np
-from numba import njit
+from .jit import njit
 
 from ..workers import parts_for, run_parts
 

@@ -8,7 +8,7 @@ Lines are sampled every half pixel along their length with a square brush of the
 """
 import math
 
-from numba import njit
+from .jit import njit
 
 
 @njit(cache=True)

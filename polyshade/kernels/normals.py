@@ -11,7 +11,7 @@ in and out.
 import math
 
 import numpy as np
-from numba import njit
+from .jit import njit
 
 
 @njit(cache=True)

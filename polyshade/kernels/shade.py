@@ -8,7 +8,7 @@ interpolated intensities. One pass writes every pixel of the frame exactly once.
 import math
 
 import numpy as np
-from numba import njit
+from .jit import njit
 
 from ..workers import parts_for, run_parts
 from .lighting import illuminate

@@ -1,0 +1,54 @@
+"""numba.njit for polyshade's kernels, with cache loads that skip Numba's registry import.
+
+Every kernel module imports ``njit`` from here instead of from numba; the decorator is numba's own,
+with the same options. The only difference is what happens when a kernel is loaded from the on-disk
+cache:
+
+Numba's ``Cache.load_overload`` first calls ``target_context.refresh()``, which imports and
+installs every typing and lowering registry Numba has (linalg, random, typed containers, jitclass,
+...): 0.13-0.16 s on this machine, the same again as importing numba, in a process whose whole
+budget for rendering a 70k-face mesh to a PNG is 0.6 s (issue 8). Rebuilding a cached kernel needs
+none of it: the cache holds machine code, and rebuilding it only links that code and wraps its entry
+point. What it does need is the runtime (NRT), which ``refresh`` initialises first and which is
+initialised here too. When a load misses (no cache, a stale one, a new signature), the dispatcher
+compiles, and Numba's compiler refreshes both contexts itself before typing anything, so compiling
+still sees every registry.
+
+The change is made per dispatcher (an attribute of its own cache object), never to Numba's classes,
+so other Numba code in the same process keeps Numba's behaviour. If this Numba lacks the private
+methods used, or a load without the refresh fails, the dispatcher falls back to Numba's own load.
+"""
+
+import functools
+
+import numba
+
+
+def njit(*args, **options):
+    """numba.njit(*args, **options); kernels with cache=True load from the cache without a refresh."""
+    decorated = numba.njit(*args, **options)
+    if args and callable(args[0]):
+        return _light_cache_loads(decorated)
+    return lambda function: _light_cache_loads(decorated(function))
+
+
+def _light_cache_loads(dispatcher):
+    cache = getattr(dispatcher, "_cache", None)
+    numba_load = getattr(cache, "load_overload", None)
+    if numba_load is None or not all(hasattr(cache, name) for name in
+                                     ("_load_overload", "_guard_against_spurious_io_errors")):
+        return dispatcher  # NUMBA_DISABLE_JIT (a plain function), caching off, or another Numba
+    cache.load_overload = functools.partial(_load_without_refresh, cache, numba_load)
+    return dispatcher
+
+
+def _load_without_refresh(cache, numba_load, sig, target_context):
+    """Cache.load_overload without target_context.refresh(); None on a miss, as Numba's."""
+    try:
+        from numba.core.runtime import rtsys
+
+        rtsys.initialize(target_context)
+        with cache._guard_against_spurious_io_errors():
+            return cache._load_overload(sig, target_context)
+    except Exception:
+        return numba_load(sig, target_context)
