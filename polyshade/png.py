@@ -7,8 +7,12 @@ for rendering a 70k-face mesh to a PNG (issue 8), for a format that is a few chu
 stream. The images are the same pixels; tests read them back through imageio.
 
 Every row is stored with PNG filter type 2 ("Up": the byte minus the byte above it), which costs one
-vectorised subtraction and, on rendered images (flat backgrounds, smooth shading), compresses about
-as well as Pillow's default output at zlib level 6.
+vectorised subtraction and turns the vertical coherence of rendered images (flat backgrounds, smooth
+shading) into runs of zeros. By default those are compressed with zlib's run-length strategy
+(Z_RLE) rather than its general LZ77 search at level 6: measured on the bunny's 1920x1080 render,
+the whole encode took 17 ms instead of 53 ms, for a file of 236 KB instead of 190 KB (+24%; a
+240x240 sphere: 10.8 KB instead of 7.7 KB). 36 ms is 6% of the warm-cache budget for rendering a
+70k-face mesh to a PNG (issue 8); a caller who wants the smaller file passes a compression level.
 """
 
 import struct
@@ -19,7 +23,7 @@ import numpy as np
 SIGNATURE = b"\x89PNG\r\n\x1a\n"
 COLOR_TYPES = {1: 0, 2: 4, 3: 2, 4: 6}  # channels -> PNG colour type (grey, grey+alpha, RGB, RGBA)
 FILTER_UP = 2
-COMPRESSION_LEVEL = 6
+RUN_LENGTH = None  # compression_level meaning "zlib's Z_RLE strategy"
 
 
 def _chunk(kind: bytes, payload: bytes) -> bytes:
@@ -27,11 +31,13 @@ def _chunk(kind: bytes, payload: bytes) -> bytes:
             + struct.pack(">I", zlib.crc32(kind + payload) & 0xFFFFFFFF))
 
 
-def encode_png(image: np.ndarray, compression_level: int = COMPRESSION_LEVEL) -> bytes:
+def encode_png(image: np.ndarray, compression_level: int | None = RUN_LENGTH) -> bytes:
     """The PNG file bytes of `image`: (H, W) or (H, W, C) with C in 1..4, uint8 or uint16.
 
     Row 0 is the top of the picture, as in every polyshade image. uint16 samples are written
-    big-endian, as PNG requires. compression_level is zlib's, 0 (none) to 9 (smallest, slowest).
+    big-endian, as PNG requires. compression_level None (the default) compresses with zlib's
+    run-length strategy (fast, see the module docstring); 0 (none) to 9 (smallest, slowest) use
+    zlib's default strategy at that level.
     Raises ValueError for any other shape or dtype.
     """
     image = np.asarray(image)
@@ -50,5 +56,13 @@ def encode_png(image: np.ndarray, compression_level: int = COMPRESSION_LEVEL) ->
     np.subtract(rows[1:], rows[:-1], out=filtered[1:, 1:])  # uint8 arithmetic wraps mod 256, as PNG's
     header = struct.pack(">IIBBBBB", width, height, 8 * image.dtype.itemsize, COLOR_TYPES[channels], 0, 0, 0)
     return (SIGNATURE + _chunk(b"IHDR", header)
-            + _chunk(b"IDAT", zlib.compress(filtered.tobytes(), compression_level))
+            + _chunk(b"IDAT", _deflate(filtered, compression_level))
             + _chunk(b"IEND", b""))
+
+
+def _deflate(data: np.ndarray, compression_level: int | None) -> bytes:
+    if compression_level is RUN_LENGTH:
+        compressor = zlib.compressobj(6, zlib.DEFLATED, zlib.MAX_WBITS, 9, zlib.Z_RLE)
+    else:
+        compressor = zlib.compressobj(compression_level)
+    return compressor.compress(data) + compressor.flush()

@@ -78,8 +78,12 @@ def test_compression_level_changes_size_not_pixels():
     rng = np.random.default_rng(3)
     image = (np.add.outer(np.arange(64), np.arange(80))[:, :, None] + rng.integers(0, 3, (64, 80, 3))).astype(np.uint8)
     fast, small = encode_png(image, compression_level=1), encode_png(image, compression_level=9)
+    run_length = encode_png(image)
     assert len(small) < len(fast)
-    np.testing.assert_array_equal(_decode(fast), _decode(small))
+    assert len(run_length) not in (len(fast), len(small))  # the default is neither level
+    for data in (fast, run_length):
+        np.testing.assert_array_equal(_decode(data), _decode(small))
+    np.testing.assert_array_equal(_decode(small), image)
 
 
 @pytest.mark.parametrize("image", [np.zeros((2, 2), np.float64), np.zeros((2, 2), np.int16),

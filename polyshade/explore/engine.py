@@ -122,10 +122,10 @@ def heat_map(image, reference, coverage, reference_coverage, scale):
 
 
 def encode_png(image) -> bytes:
-    """PNG bytes for the page: zlib level 1, because the explorer re-encodes on every change."""
+    """PNG bytes for the page, with png's fast default (the explorer re-encodes on every change)."""
     from polyshade.png import encode_png as encode
 
-    return encode(image, compression_level=1)
+    return encode(image)
 
 
 def _figures(error) -> dict:
