@@ -638,3 +638,24 @@ def test_cache_is_warm_after_a_render():
 
     render_frame(Mesh.from_arrays(*icosphere(0)), load_scene({"width": 8, "height": 8}))
     assert polyshade.kernels.cache_is_warm()
+
+
+def test_the_console_script_freezes_the_collector_after_the_command(monkeypatch):
+    # run() is the installed entry point (pyproject's [project.scripts]); main() stays as it was.
+    import gc
+    import tomllib
+
+    import polyshade.cli as cli
+
+    scripts = tomllib.loads((REPO / "pyproject.toml").read_text())["project"]["scripts"]
+    assert scripts["polyshade"] == "polyshade.cli:run"
+    monkeypatch.setattr(cli, "main", lambda: sys.exit(3))
+    gc.collect()
+    assert gc.get_freeze_count() == 0
+    try:
+        with pytest.raises(SystemExit) as exited:
+            cli.run()
+        assert exited.value.code == 3
+        assert gc.get_freeze_count() > 0
+    finally:
+        gc.unfreeze()

@@ -4,6 +4,8 @@ One module per command (render.py, ...); _common.py holds the error reporting th
 are documented in polyshade.errors. Heavy modules are imported inside the commands so that
 `polyshade --help` is instant.
 """
+import gc
+
 import click
 
 from .. import __version__
@@ -46,3 +48,18 @@ from .turntable import turntable  # noqa: E402
 for _command in (render, compare, turntable, info, diff, batch):
     main.add_command(_command)
 main.add_command(explore)
+
+
+def run():
+    """The ``polyshade`` console script and ``python -m polyshade``: main(), then gc.freeze().
+
+    At exit the interpreter's final garbage collections walk every object still alive, and Numba
+    leaves hundreds of thousands (its type system, registries, compiled-function records): about
+    0.1 s of a warm 0.6 s render, measured. Frozen objects are not walked; they are freed with the
+    process all the same, and atexit handlers still run. Only here, not in main(): a caller that
+    invokes main() in-process (click's CliRunner, a script) keeps its collector as it was.
+    """
+    try:
+        main()
+    finally:
+        gc.freeze()
