@@ -100,3 +100,32 @@ def test_a_failing_light_load_falls_back_to_numbas():
 
 class _FakeContext:
     pass
+
+
+WARM_RENDER = textwrap.dedent('''
+    import sys
+    import polyshade
+    from polyshade.primitives import icosphere
+    vertices, triangles = icosphere(2)
+    mesh = polyshade.Mesh.from_arrays(vertices, triangles)
+    for mode in ("gouraud", "phong"):
+        polyshade.render(mesh, polyshade.load_scene({"mode": mode, "width": 64, "height": 48}))
+    print(" ".join(name for name in ("numba.np.linalg", "numba.np.arrayobj", "numba.np.random.generator_core")
+                   if name in sys.modules))
+''')
+
+
+@pytest.mark.skipif(os.environ.get("NUMBA_DISABLE_JIT") == "1", reason="needs the JIT")
+def test_a_warm_render_imports_none_of_numbas_heavy_registries():
+    # What the warm process budget (issue 8) depends on: a refresh imports numba.np.linalg and the
+    # random generators; a kernel that calls np.empty makes its cache load import numba.np.arrayobj
+    # (36 ms). The first run may compile (and so import them all); the second must load only.
+    env = dict(os.environ)
+    env.pop("NUMBA_DISABLE_JIT", None)
+    env["PYTHONPATH"] = os.pathsep.join([os.path.dirname(os.path.dirname(os.path.abspath(jit.__file__)))]
+                                        + [p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p])
+    for _ in range(2):
+        done = subprocess.run([sys.executable, "-c", WARM_RENDER], env=env, capture_output=True, text=True,
+                              timeout=600)
+        assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == ""

@@ -89,9 +89,21 @@ def rasterize(screen, fixed, extra_screen, extra_fixed, channels, channels_back,
     direct = rgb_8bit is not None
     if not direct:
         rgb_8bit, background = _NO_FRAMEBUFFER, _NO_BACKGROUND
+    # Each band's scratch rows, allocated here rather than by np.empty in the kernel: a kernel that
+    # calls np.empty carries a reference to numba.np.arrayobj's environment in its cache entry, and
+    # loading the entry then imports that module and its dependencies (36 ms of a warm 0.6 s
+    # process). Rows are padded to whole 64-byte lines so that two bands never share one.
+    n_channels = channels.shape[1]
+    channel_scratch = np.empty((n_bands, _SCRATCH_ROWS, -(-max(n_channels, 1) // 8) * 8))
+    span_scratch = np.empty((n_bands, depth.shape[1] + 8))
     run_parts(rasterize_band, n_bands, screen, fixed, extra_screen, extra_fixed, channels, channels_back,
               extra_channels, extra_channels_back, draw_tris, draw_facing, draw_rows, perspective, visibility_pass,
-              depth, tri_id, gbuf, counters, direct, background, rgb_8bit)
+              depth, tri_id, gbuf, counters, direct, background, rgb_8bit, channel_scratch, span_scratch)
+
+
+# channel_scratch rows of a band: the three corners' values, then the plane's value at the top
+# vertex, d/dx and d/dy; the two rows left over keep the next band's rows a cache line away.
+_SCRATCH_ROWS = 8
 
 
 # Placeholders for rasterize_band's framebuffer arguments when it writes the G-buffer.
@@ -102,7 +114,7 @@ _NO_BACKGROUND = np.zeros(3)
 @njit(cache=True, nogil=True, error_model="numpy")
 def rasterize_band(band, n_bands, screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels,
                    extra_channels_back, draw_tris, draw_facing, draw_rows, perspective, visibility_pass, depth, tri_id,
-                   gbuf, counters, direct_rgb, background, rgb_8bit):
+                   gbuf, counters, direct_rgb, background, rgb_8bit, channel_scratch, span_scratch):
     """Rasterize the draw list into rows [band * H // n_bands, (band + 1) * H // n_bands) of the depth
     buffer, triangle-id buffer and channel buffer; polyshade.workers.run_parts runs the bands.
 
@@ -130,6 +142,8 @@ def rasterize_band(band, n_bands, screen, fixed, extra_screen, extra_fixed, chan
     rgb_8bit (H, W, 3) uint8 as SPEC's 8-bit values, the background (3,) where no triangle covers
     a pixel; gbuf is then unused. This skips the G-buffer's 24 bytes a pixel written here and read
     back by the shade stage, which for Gouraud only copied them (the same values, the same bits).
+    channel_scratch: (n_bands, 8, >= max(C, 1)) float64 and span_scratch (n_bands, >= W) float64:
+    working rows of each band, overwritten (see rasterize).
 
     Each span is walked once for depth (and 1/w), then once per group of three channels over the
     pixels it won: every interpolated quantity then lives in a register, where one loop over all
@@ -155,11 +169,12 @@ def rasterize_band(band, n_bands, screen, fixed, extra_screen, extra_fixed, chan
                 rgb_8bit[row, i, 0] = bg0
                 rgb_8bit[row, i, 1] = bg1
                 rgb_8bit[row, i, 2] = bg2
-    vals = np.empty((3, max(n_channels, 1)))
-    q0 = np.empty(max(n_channels, 1))
-    dqdx = np.empty(max(n_channels, 1))
-    dqdy = np.empty(max(n_channels, 1))
-    span_w = np.empty(width)
+    own = channel_scratch[band]
+    vals = own[0:3]
+    q0 = own[3]
+    dqdx = own[4]
+    dqdy = own[5]
+    span_w = span_scratch[band]
     band_covered = 0
     band_written = 0
     n_sweeps = 2 if visibility_pass and n_channels else 1
@@ -276,6 +291,35 @@ def rasterize_band(band, n_bands, screen, fixed, extra_screen, extra_fixed, chan
                                 span_w[i - i0] = 1.0 / iw
                                 passed += 1
                             iw += dw_dx
+                    elif direct_rgb and sweep == SWEEP_ALL:
+                        # Gouraud into the framebuffer: three channels fit in registers beside depth
+                        # and 1/w, so one loop tests, interpolates and stores (the same values, stepped
+                        # the same way, as the two loops below; 9% less raster time on ico7 at 1080p).
+                        band_covered += i1 - i0
+                        c0 = q0[0] + dqdx[0] * px + dqdy[0] * py
+                        c1 = q0[1] + dqdx[1] * px + dqdy[1] * py
+                        c2 = q0[2] + dqdx[2] * px + dqdy[2] * py
+                        d0 = dqdx[0]
+                        d1 = dqdx[1]
+                        d2 = dqdx[2]
+                        dz = dz_dx
+                        diw = dw_dx
+                        for i in range(i0, i1):
+                            if z < depth[row, i] and z <= 1.0:
+                                depth[row, i] = z
+                                tri_id[row, i] = t
+                                w = 1.0 / iw
+                                rgb_8bit[row, i, 0] = quantize_value(c0 * w)
+                                rgb_8bit[row, i, 1] = quantize_value(c1 * w)
+                                rgb_8bit[row, i, 2] = quantize_value(c2 * w)
+                                passed += 1
+                            z += dz
+                            iw += diw
+                            c0 += d0
+                            c1 += d1
+                            c2 += d2
+                        band_written += passed
+                        passed = 0  # written: the loops over the pixels won have nothing left to do
                     else:
                         # Depth test; where it passes, depth, triangle id and (for the channels) w.
                         band_covered += i1 - i0
