@@ -266,7 +266,8 @@ def read_elements(data: bytes, path: str) -> list[PlyElement]:
     header = _read_header(data, path)
     from_text = header.byte_order is None
     if from_text:
-        buffer, offset = _ascii_cells(data[header.body_start:], path), 0
+        rows = [element.count for element in header.elements]
+        buffer, offset = _ascii_cells(data[header.body_start:], path, rows), 0
     else:
         buffer, offset = data, header.body_start
     elements = []
@@ -279,17 +280,51 @@ def read_elements(data: bytes, path: str) -> list[PlyElement]:
     return elements
 
 
-def _ascii_cells(text: bytes, path: str) -> np.ndarray:
-    """The numbers of an ascii body as bytes: consecutive native float64 cells, one per token."""
+def _ascii_cells(text: bytes, path: str, rows_per_element=()) -> np.ndarray:
+    """The numbers of an ascii body as bytes: consecutive native float64 cells, one per token.
+
+    The body is parsed in pieces that end at the newlines where each element's rows would end if
+    every row is one line (as writers do), each piece as integers where all its tokens are
+    integers, else as floats. Face lists are integers, and numpy parses integers about four times
+    faster than floats (bunny.ply: 5 ms for its 278k face values, 20 ms as floats). Pieces end at
+    newlines, so the numbers are the same stream, in the same order, whatever the rows' layout.
+    """
+    pieces = [_ascii_numbers(piece, path) for piece in _pieces_at_rows(text, rows_per_element)]
+    numbers = pieces[0] if len(pieces) == 1 else np.concatenate(pieces)
+    return numbers.view(np.uint8)
+
+
+_INT64 = np.iinfo(np.int64)
+
+
+def _ascii_numbers(text: bytes, path: str) -> np.ndarray:
+    """The whitespace-separated numbers of ``text`` as float64: each as strtod would read it."""
+    if not text or text.isspace():
+        return np.zeros(0, _ASCII_CELL)  # (numpy reads a blank string as one garbage value)
     with warnings.catch_warnings():
         # numpy < 2 warns (DeprecationWarning) and returns what it read up to a token that is not
         # a number; numpy 2 raises ValueError.
         warnings.simplefilter("error")
         try:
-            numbers = np.fromstring(text, dtype=_ASCII_CELL, sep=" ")
+            integers = np.fromstring(text, dtype=np.int64, sep=" ")
+            # strtoll saturates out-of-range integers, which as floats are read as they are
+            if integers.min() > _INT64.min and integers.max() < _INT64.max:
+                return integers.astype(_ASCII_CELL)  # rounds to nearest, as strtod does
+        except (ValueError, DeprecationWarning):
+            pass  # a token that is not an integer: a float, or not a number at all
+        try:
+            return np.fromstring(text, dtype=_ASCII_CELL, sep=" ")
         except (ValueError, DeprecationWarning):
             raise _malformed(path, "the ascii data holds a value that is not a number") from None
-    return numbers.view(np.uint8)
+
+
+def _pieces_at_rows(text: bytes, rows_per_element) -> list:
+    """``text`` cut after the line where each element's rows end, counting one row a line."""
+    newlines = np.flatnonzero(np.frombuffer(text, np.uint8) == ord("\n"))
+    ends = np.cumsum(np.asarray(rows_per_element, dtype=np.int64))
+    ends = ends[(ends > 0) & (ends < len(newlines))]
+    cuts = [0] + [int(newlines[end - 1]) + 1 for end in ends] + [len(text)]
+    return [text[start:stop] for start, stop in zip(cuts, cuts[1:]) if stop > start]
 
 
 def _cell(dtype: np.dtype, byte_order: str | None) -> np.dtype:

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from polyshade.errors import MeshError
@@ -564,3 +564,29 @@ def test_loading_a_ply_does_not_import_trimesh(tmp_path):
             f"print(len(mesh.triangles), 'trimesh' in sys.modules)")
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True)
     assert result.stdout.split() == ["2", "False"]
+
+
+# ---- ascii bodies parsed in pieces (integers where a piece has only integers)
+
+_ascii_token = st.one_of(
+    st.integers(-10**6, 10**6).map(str),
+    st.integers(-2**70, 2**70).map(str),  # beyond int64: strtoll saturates, strtod rounds
+    st.floats(allow_nan=False, allow_infinity=False, width=64).map(repr),
+    st.sampled_from(["+3", "007", "-0", "1e3", "2.", ".5", "nan", "inf", "-inf", "9007199254740993"]),
+)
+
+
+@given(lines=st.lists(st.lists(_ascii_token, min_size=0, max_size=6), min_size=1, max_size=12),
+       rows=st.lists(st.integers(0, 8), max_size=4),
+       blank=st.sampled_from([" ", "  ", "\t", " \r"]))
+@example(lines=[["0.5", "1"], ["3", "99999999999999999999", "-4"]], rows=[1], blank=" ")  # saturates
+@example(lines=[["3", "0", "1", "2"], ["3", "9007199254740993", "1", "2"]], rows=[1, 1], blank=" ")
+def test_ascii_pieces_read_the_same_numbers_as_one_float_parse(lines, rows, blank):
+    from polyshade.ply import _ascii_cells
+
+    text = "\n".join(blank.join(tokens) for tokens in lines).encode() + b"\n"
+    if text.isspace():
+        return  # numpy reads a blank string as one garbage value; such a body is empty here
+    expected = np.fromstring(text, dtype=np.float64, sep=" ")
+    cells = _ascii_cells(text, "t.ply", rows).view(np.float64)
+    np.testing.assert_array_equal(cells, expected)
