@@ -7,7 +7,11 @@ import textwrap
 
 import pytest
 
+import polyshade
 from polyshade.kernels import edgewalk, jit, normals
+
+# The folder holding the polyshade package under test, first on the subprocesses' path.
+PACKAGE_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(polyshade.__file__)))
 
 # A kernel module of its own, so that the test controls its cache. np.empty needs the runtime
 # (NRT), which the light load must still initialise; the loop is there to be machine code.
@@ -41,7 +45,7 @@ PROBE = textwrap.dedent('''
 
 def _probe(tmp_path, cache_dir):
     env = dict(os.environ, NUMBA_CACHE_DIR=str(cache_dir), PYTHONPATH=os.pathsep.join(
-        [str(tmp_path), os.path.dirname(os.path.dirname(os.path.abspath(jit.__file__)))]
+        [str(tmp_path), PACKAGE_ROOT]
         + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]))
     env.pop("NUMBA_DISABLE_JIT", None)
     done = subprocess.run([sys.executable, "-c", PROBE], env=env, capture_output=True, text=True, timeout=120)
@@ -122,7 +126,7 @@ def test_a_warm_render_imports_none_of_numbas_heavy_registries():
     # (36 ms). The first run may compile (and so import them all); the second must load only.
     env = dict(os.environ)
     env.pop("NUMBA_DISABLE_JIT", None)
-    env["PYTHONPATH"] = os.pathsep.join([os.path.dirname(os.path.dirname(os.path.abspath(jit.__file__)))]
+    env["PYTHONPATH"] = os.pathsep.join([PACKAGE_ROOT]
                                         + [p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p])
     for _ in range(2):
         done = subprocess.run([sys.executable, "-c", WARM_RENDER], env=env, capture_output=True, text=True,
