@@ -1,8 +1,9 @@
 """An independent, deliberately plain OBJ/PLY reader: the tests' oracle for what a file describes.
 
-It shares no code with polyshade.mesh (nor trimesh): line-by-line Python for OBJ and ascii PLY,
-struct for binary PLY. Slow but obvious. Returns positions (n,3) float64 and fan-triangulated
-triangles (m,3) int64 in file order.
+It shares no code with polyshade (nor trimesh): line-by-line Python for OBJ and ascii PLY,
+struct for binary PLY. Slow but obvious. read, read_obj and read_ply return positions (n,3)
+float64 and fan-triangulated triangles (m,3) int64 in file order; read_obj_polygons adds what an
+OBJ file says beyond that (colours, normals, each corner's v and vn).
 """
 
 import struct
@@ -10,15 +11,20 @@ import struct
 import numpy as np
 
 
-def read_obj(path):
-    vertices, triangles = [], []
+def _obj_lines(path):
+    """The whitespace-separated parts of every OBJ line, continuations joined and comments removed."""
     with open(path, "rb") as f:
         text = f.read().decode("latin-1")
-    for line in text.replace("\\\r\n", " ").replace("\\\n", " ").splitlines():
-        line = line.split("#", 1)[0]
-        parts = line.split()
-        if not parts:
-            continue
+    text = text.replace("\\\r\n", " ").replace("\\\n", " ").replace("\\\r", " ")
+    for line in text.splitlines():
+        parts = line.split("#", 1)[0].split()
+        if parts:
+            yield parts
+
+
+def read_obj(path):
+    vertices, triangles = [], []
+    for parts in _obj_lines(path):
         if parts[0] == "v":
             vertices.append([float(x) for x in parts[1:4]])
         elif parts[0] == "f":
@@ -29,6 +35,35 @@ def read_obj(path):
             for j in range(1, len(corners) - 1):
                 triangles.append((corners[0], corners[j], corners[j + 1]))
     return np.array(vertices, dtype=np.float64), np.array(triangles, dtype=np.int64).reshape(-1, 3)
+
+
+def read_obj_polygons(path):
+    """What read_obj leaves out: colours, normals, and the polygons before triangulation.
+
+    Returns a dict: positions (n,3); colours (n,3), the 4th to 6th numbers of the v lines, or None
+    unless every v line has at least 6 numbers (the numbers as written: no 0..255 scaling);
+    normals (k,3), the vn lines; polygons, one list per f line of (v, vn) 0-based index pairs, vn
+    -1 where the corner names none.
+    """
+    vertices, colours, normals, polygons = [], [], [], []
+    for parts in _obj_lines(path):
+        if parts[0] == "v":
+            vertices.append([float(x) for x in parts[1:4]])
+            colours.append([float(x) for x in parts[4:7]] if len(parts) >= 7 else None)
+        elif parts[0] == "vn":
+            normals.append([float(x) for x in parts[1:4]])
+        elif parts[0] == "f":
+            polygon = []
+            for ref in parts[1:]:
+                fields = ref.split("/")
+                v = int(fields[0])
+                vn = int(fields[2]) if len(fields) == 3 and fields[2] else 0
+                polygon.append((v - 1 if v > 0 else len(vertices) + v,
+                                -1 if vn == 0 else vn - 1 if vn > 0 else len(normals) + vn))
+            polygons.append(polygon)
+    return dict(positions=np.array(vertices, dtype=np.float64).reshape(-1, 3),
+                colours=None if None in colours else np.array(colours, dtype=np.float64).reshape(-1, 3),
+                normals=np.array(normals, dtype=np.float64).reshape(-1, 3), polygons=polygons)
 
 
 _PLY_TYPES = {

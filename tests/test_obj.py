@@ -1,0 +1,163 @@
+"""polyshade.obj: generated OBJ texts in every form the reader accepts against the plain line-by-line
+oracle (tests/meshfile_oracle.py).
+
+The shared real meshes are compared with the oracle in test_mesh.py; malformed files in
+test_mesh.py (messages) and test_stress_badfiles.py (never another exception).
+"""
+
+from collections import Counter
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import meshfile_oracle as oracle
+from polyshade.mesh import Mesh, read_obj
+
+SETTINGS = settings(max_examples=200, deadline=None, derandomize=True,
+                    suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+
+number = st.one_of(st.integers(-1000, 1000).map(str),
+                   st.floats(-1e4, 1e4, allow_nan=False).map(repr),
+                   st.sampled_from(["-0", "-0.0", "1e-3", "2.5E+2", ".5", "3.", "+1", "1e-310"]))
+unit_colour = st.one_of(st.floats(0, 1).map(repr), st.sampled_from(["0", "1", "0.5"]))
+byte_colour = st.integers(0, 255).map(str)
+other_line = st.sampled_from([
+    ["vt", "0.5", "1"], ["vt", "0", "0", "0"], ["o", "thing"], ["g", "a", "b"], ["s", "1"], ["s", "off"],
+    ["usemtl", "red"], ["mtllib", "x.mtl"], ["l", "1", "2"], ["vp", "0.5"], ["#", "a", "comment"], []])
+
+
+@st.composite
+def obj_lines(draw):
+    """The lines of a valid OBJ file as token lists: objects of v (optionally coloured, with w or
+    alpha), vn, vt and f lines in any order, faces of 3-6 corners in the four corner forms, indices
+    positive or relative, other keywords in between."""
+    colours = draw(st.sampled_from([None, unit_colour, byte_colour]))
+    corner_form = draw(st.sampled_from(["mixed", "v", "v/vt", "v//vn", "v/vt/vn"]))
+    face_size = draw(st.sampled_from([None, 3, 4]))  # None: 3 to 6 corners, face by face
+    lines, n_v, n_vn = [], 0, 0
+
+    def index(count):
+        i = draw(st.integers(1, count))
+        return str(i) if draw(st.booleans()) else str(i - count - 1)  # relative: -1 is the last one
+
+    def corner(form):
+        if n_vn == 0:  # no normals yet to refer to
+            form = "v/vt" if "vt" in form else "v"
+        vt = str(draw(st.integers(1, 9)))
+        return {"v": index(n_v), "v/vt": f"{index(n_v)}/{vt}", "v//vn": f"{index(n_v)}//{index(n_vn) if n_vn else ''}",
+                "v/vt/vn": f"{index(n_v)}/{vt}/{index(n_vn) if n_vn else ''}"}[form]
+
+    for _ in range(draw(st.integers(1, 3))):  # objects, each using indices into what precedes it
+        for _ in range(draw(st.integers(3, 6))):
+            extra = [draw(colours) for _ in range(draw(st.sampled_from([3, 4])))] if colours is not None else \
+                draw(st.sampled_from([[], [], ["1"]]))
+            lines.append(["v"] + [draw(number) for _ in range(3)] + extra)
+            n_v += 1
+        for _ in range(draw(st.integers(0, 3))):
+            lines.append(["vn"] + [draw(number) for _ in range(3)])
+            n_vn += 1
+        for _ in range(draw(st.integers(1, 5))):
+            if draw(st.integers(0, 2)) == 0:
+                lines.append(draw(other_line))
+            size = face_size or draw(st.integers(3, 6))
+            forms = [draw(st.sampled_from(["v", "v/vt", "v//vn", "v/vt/vn"])) if corner_form == "mixed"
+                     else corner_form for _ in range(size)]
+            lines.append(["f"] + [corner(form) for form in forms])
+    return lines
+
+
+@st.composite
+def obj_texts(draw):
+    """An OBJ text of obj_lines, one in four plainly written (single spaces, LF: the reader's fast
+    paths), the others with varied blanks, comments, continuations and line ends."""
+    lines = draw(obj_lines())
+    if draw(st.integers(0, 3)) == 0:
+        return "".join(" ".join(tokens) + "\n" for tokens in lines)
+    blank = st.sampled_from([" "] * 6 + ["\t", "  ", " \t ", "\t\t"])
+    ends = draw(st.sampled_from([["\n"], ["\r\n"], ["\r"], ["\n", "\r\n", "\r"]]))
+    text = ""
+    for tokens in lines:
+        if draw(st.integers(0, 5)) == 0:
+            text += draw(st.sampled_from([" ", "\t", "  "]))  # an indented line
+        for i, token in enumerate(tokens):
+            if i:
+                # a backslash at the end of a line continues it on the next
+                text += ("\\" + draw(st.sampled_from(ends))) if draw(st.integers(0, 12)) == 0 else ""
+                text += draw(blank)
+            text += token
+        if draw(st.integers(0, 5)) == 0:
+            text += draw(st.sampled_from([" ", "\t"]))
+        if draw(st.integers(0, 5)) == 0:
+            text += draw(st.sampled_from(["#", " # a comment", "\t#f 1 2 3", "# v 1 2 3"]))
+        text += draw(st.sampled_from(ends))
+        if draw(st.integers(0, 8)) == 0:
+            text += draw(st.sampled_from(["\n", "# only a comment\n", "  \n"]))
+    if draw(st.booleans()):
+        text = text.rstrip("\r\n")  # no line end after the last line
+    return text
+
+
+def expected_from_oracle(path):
+    """What read_obj must return for the file at path, from the oracle's polygons and the documented rules."""
+    o = oracle.read_obj_polygons(path)
+    polygons = o["polygons"]
+    corners = [corner for polygon in polygons for corner in polygon]
+    colours = o["colours"]
+    if colours is not None and colours.max() > 1:
+        colours = colours / 255.0  # written 0..255
+    if all(vn < 0 for _, vn in corners):
+        ids, vertices, normals = [v for v, _ in corners], o["positions"], None
+    else:
+        # one vertex per distinct (v, vn) pair, in order of first use; NaN normal where no vn
+        pairs = list(dict.fromkeys(corners))
+        number = {pair: i for i, pair in enumerate(pairs)}
+        ids = [number[corner] for corner in corners]
+        vertices = o["positions"][[v for v, _ in pairs]]
+        normals = np.array([o["normals"][vn] if vn >= 0 else [np.nan] * 3 for _, vn in pairs]).reshape(-1, 3)
+        colours = None if colours is None else colours[[v for v, _ in pairs]]
+    triangles, start = [], 0
+    for polygon in polygons:
+        fan = ids[start:start + len(polygon)]
+        triangles += [(fan[0], fan[j], fan[j + 1]) for j in range(1, len(fan) - 1)]
+        start += len(polygon)
+    return dict(vertices=vertices, triangles=np.array(triangles, dtype=np.int64).reshape(-1, 3),
+                file_normals=normals, vertex_colors=colours,
+                polygon_sizes=dict(Counter(len(polygon) for polygon in polygons)))
+
+
+def assert_same_arrays(got, expected):
+    assert set(got) == set(expected)
+    for key, value in expected.items():
+        if key == "polygon_sizes" or value is None:
+            assert got[key] == value, key
+            continue
+        assert got[key].dtype == value.dtype and got[key].shape == value.shape, key
+        np.testing.assert_array_equal(got[key], value, err_msg=key)  # NaN equal NaN, no tolerance
+
+
+@SETTINGS
+@given(text=obj_texts())
+def test_generated_obj_as_the_oracle_reads_it(tmp_path, text):
+    """Exactly the oracle's positions, normals and colours, corner by corner, split and numbered as
+    documented (no tolerance: both parse with correct rounding)."""
+    path = tmp_path / "generated.obj"
+    path.write_bytes(text.encode())
+    assert_same_arrays(read_obj(path.read_bytes(), str(path)), expected_from_oracle(path))
+    Mesh.from_arrays(**read_obj(path.read_bytes(), str(path)))  # and it is a valid mesh
+
+
+@pytest.mark.parametrize("text", [
+    "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\nv 0 0 1\nf -4 -3 -1\nv 1 1 1\nf 2 -1 3",  # kinds alternating
+    "  v 0 0 0\n\tv\t1 0 0\n \t v 0 1 0 \n  f  1\t2 3  \nvn 0 0 1\n\t vn\t0 1 0\n f 1//1 2//-1 3//1\n",
+    "v 0 0 0#\nv 1 0 0 #x\nv 0 1 0\\\r0 0 1\nf 1 2 3#f 1 2 3\rf 1 2 \\\n 3\r\n",
+    "v 0 0 0 1 0 0\nv 1 0 0 0 255 0\nv 0 1 0 0 0 1 1\nf 1/1/1 2/2/1 3/3/1\nvn 0 0 1\nf 1/1/-1 2/2/-1 3/3/-1",
+    "vt 0 0\nvn 1 0 0\nv 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nf 1/1 2/1 3/1 4/1\nf 1//1 3//1 4//1\nf 1 2 4\n",
+])
+def test_obj_corner_cases_as_the_oracle_reads_them(tmp_path, text):
+    """Files the generator makes rarely: every kind switching at each line, only indented lines,
+    comments right after a number, a lone-CR continuation, mixed corner forms and polygon sizes."""
+    path = tmp_path / "case.obj"
+    path.write_bytes(text.encode())
+    assert_same_arrays(read_obj(path.read_bytes(), str(path)), expected_from_oracle(path))
