@@ -1,4 +1,4 @@
-"""Reading OBJ files into Mesh arrays with numpy alone, vectorised (no Python loop per face).
+"""Reading OBJ files into Mesh arrays with numpy alone, vectorised (no Python loop over lines).
 
 What is read (``polyshade.mesh`` says why OBJ is not read through trimesh):
 
@@ -20,8 +20,11 @@ What is read (``polyshade.mesh`` says why OBJ is not read through trimesh):
   (a position with several normals, a crease, is split as the file intends); corners without a vn
   get NaN normals.
 
-Since the face indices only mean something together with the count of ``v``/``vn`` lines before
-each face line, the ``v``/``vn`` lines are parsed by the same code as the ``f`` lines.
+How: the file is one uint8 array. Its lines are classified by their first bytes and the payloads
+of each kind gathered with one byte mask into one text per kind (the payloads joined by newlines),
+so no Python object is made per line; numbers are parsed by ``np.fromstring`` (C speed, correctly
+rounded floats). Since the face indices only mean something together with the count of
+``v``/``vn`` lines before each face line, the kind of every geometry line is kept in file order.
 """
 
 from __future__ import annotations
@@ -33,82 +36,30 @@ import numpy as np
 
 from polyshade.errors import MeshError
 
-# One regex pass over the file classifies the lines that carry geometry; everything else (vt, o,
-# g, s, usemtl, mtllib, comments, unknown keywords like the stray "$" in cow.obj) is skipped. The
-# payload stops at a '#' comment.
-_OBJ_GEOMETRY_LINE = re.compile(rb"^[ \t]*(v|vn|f)[ \t]+([^\n#]*)", re.MULTILINE)
-_OBJ_KIND = {b"v": 0, b"vn": 1, b"f": 2}
+_V, _VN, _F = 0, 1, 2
+_NEWLINE, _SPACE, _TAB, _HASH = ord("\n"), ord(" "), ord("\t"), ord("#")
 _RUNS_OF_BLANKS = re.compile(rb"[ \t\f\v]+")
 _BLANKS_AROUND_NEWLINE = re.compile(rb" ?\n ?")
 _EMPTY_INDEX_FIELD = re.compile(rb"/(?=[/ \n]|\Z)")
-
-
-def _join_lines(payloads) -> bytes:
-    """Join payloads one per line, with single spaces between the tokens and none at line ends."""
-    text = b"\n".join(payloads)
-    # The regular expressions cost seconds on a 70 MB file; most writers separate tokens with
-    # single spaces already, which a few substring searches (fast, C-level) can confirm.
-    if any(blank in text for blank in (b"  ", b"\t", b"\f", b"\v")):
-        text = _RUNS_OF_BLANKS.sub(b" ", text)
-    if b" \n" in text or b"\n " in text:
-        text = _BLANKS_AROUND_NEWLINE.sub(b"\n", text)
-    return text.strip(b" ")
-
-
-def _tokens_per_line(text: bytes, n_lines: int) -> np.ndarray:
-    """Token count of each of the n_lines lines of a _join_lines text."""
-    if n_lines == 0:
-        return np.zeros(0, dtype=np.int64)
-    chars = np.frombuffer(text, dtype=np.uint8)
-    newline = np.flatnonzero(chars == ord("\n"))
-    line_end = np.append(newline, len(chars))
-    line_start = np.insert(newline + 1, 0, 0)
-    # Spaces per line from the sorted space positions (a running count over every character
-    # would be an int64 array 8 times the file's size).
-    spaces = np.flatnonzero(chars == ord(" "))
-    count = np.searchsorted(spaces, line_end) - np.searchsorted(spaces, line_start) + 1
-    count[line_end == line_start] = 0
-    return count
-
-
-def _parse_numbers(text: bytes, dtype, expected: int, what: str, path: str) -> np.ndarray:
-    """All whitespace-separated numbers of text; MeshError unless there are exactly ``expected``."""
-    with warnings.catch_warnings():
-        # numpy warns (DeprecationWarning) and returns a partial result at the first bad token
-        warnings.simplefilter("error")
-        try:
-            values = np.fromstring(text, dtype=dtype, sep=" ") if expected else np.zeros(0, dtype)
-        except (ValueError, DeprecationWarning):
-            values = None
-    if values is None or len(values) != expected:
-        raise MeshError(f"{path}: malformed {what}: not all values are numbers")
-    return values
 
 
 def read_obj(data: bytes, path: str) -> dict:
     """Parse OBJ bytes into from_arrays keyword arguments (vertices, triangles, file_normals, vertex_colors)."""
     from polyshade.mesh import fan_triangulate, polygon_histogram
 
-    data = data.replace(b"\r\n", b"\n").replace(b"\r", b"\n").replace(b"\\\n", b" ")
-    lines = _OBJ_GEOMETRY_LINE.findall(data)
-    if not lines:
+    kind, texts, line_counts = _geometry_lines(_normalize_line_ends(data))
+    if len(kind) == 0:
         raise MeshError(f"{path}: no vertices or faces found; is this an OBJ file?")
-    # Plain lists and an int8 code per line: numpy object arrays of two million byte strings
-    # cost more than the parsing itself.
-    kind = np.fromiter((_OBJ_KIND[keyword] for keyword, _ in lines), np.int8, len(lines))
-    is_v, is_vn, is_f = kind == 0, kind == 1, kind == 2
-    if not is_f.any():
+    if line_counts[_F] == 0:
         raise MeshError(f"{path}: the file has no faces (f lines)")
-    payloads = ([], [], [])
-    for keyword, payload in lines:
-        payloads[_OBJ_KIND[keyword]].append(payload)
+    is_v, is_vn, is_f = kind == _V, kind == _VN, kind == _F
 
-    positions, colors = _obj_vertices(payloads[0], path)
-    normals = _obj_normals(payloads[1], path)
+    positions, colors = _obj_vertices(texts[_V], line_counts[_V], path)
+    normals = _obj_normals(texts[_VN], line_counts[_VN], path)
     # Relative indices count back from the v / vn lines read before each face line.
     v_before = np.cumsum(is_v)[is_f]
     vn_before = np.cumsum(is_vn)[is_f]
-    corner_v, corner_vn, counts = _obj_faces(payloads[2], path)
+    corner_v, corner_vn, counts = _obj_faces(texts[_F], line_counts[_F], path)
     face_of_corner = np.repeat(np.arange(len(counts)), counts)
 
     v_index = _resolve_obj_indices(corner_v, v_before[face_of_corner], len(positions), face_of_corner,
@@ -141,12 +92,158 @@ def read_obj(data: bytes, path: str) -> dict:
                 polygon_sizes=sizes)
 
 
-def _obj_vertices(payloads, path) -> tuple[np.ndarray, np.ndarray | None]:
-    """Positions (n,3) and colours (n,3) | None of the v lines: x y z [w] or x y z r g b [a]."""
-    if len(payloads) == 0:
+# ---- lines
+
+
+def _normalize_line_ends(data: bytes) -> bytes:
+    """LF line ends, continuations joined, and a final LF (so that every line ends in one)."""
+    # Each replace copies the whole file; the searches that skip them are several times cheaper.
+    if b"\r" in data:
+        data = data.replace(b"\r\n", b"\n").replace(b"\r", b"\n")
+    if b"\\" in data:
+        data = data.replace(b"\\\n", b" ")
+    if not data.endswith(b"\n"):
+        data += b"\n"
+    return data
+
+
+def _is_blank(chars: np.ndarray) -> np.ndarray:
+    return (chars == _SPACE) | (chars == _TAB)
+
+
+def _skip_blanks(chars: np.ndarray, at: np.ndarray) -> None:
+    """Advance each position of ``at`` (in place) past spaces and tabs.
+
+    Every line ends in a newline, so no position runs past its line. One step per blank, but
+    only for the positions still on one: usually none are, or all move once.
+    """
+    moving = np.flatnonzero(_is_blank(chars[at]))
+    while len(moving):
+        at[moving] += 1
+        moving = moving[_is_blank(chars[at[moving]])]
+
+
+def _geometry_lines(data: bytes) -> tuple[np.ndarray, list[bytes], list[int]]:
+    """The kind (_V, _VN, _F) of every geometry line in file order, and per kind its payloads joined by newlines.
+
+    data: LF line ends and a final LF (_normalize_line_ends). Returns (kind int8 array, [text per
+    kind], [lines per kind]).
+    """
+    chars = np.frombuffer(data, dtype=np.uint8)
+    line_end = np.flatnonzero(chars == _NEWLINE)
+    keyword = np.empty_like(line_end)
+    keyword[0] = 0
+    keyword[1:] = line_end[:-1] + 1
+    _skip_blanks(chars, keyword)  # indented lines are rare but allowed
+    first = chars[keyword]
+    candidate = (first == ord("v")) | (first == ord("f"))
+    if not candidate.all():  # (the subsets are copies: skip them for files of v and f lines only)
+        keyword, first, line_end = keyword[candidate], first[candidate], line_end[candidate]
+    # Every keyword now starts with 'v' or 'f', not with its line's newline, so keyword + 1 (and
+    # keyword + 2 after a 'vn', keyword + 2 or 3 after the keyword's blank) is still on its line.
+    second = chars[keyword + 1]
+    kind = np.full(len(keyword), -1, dtype=np.int8)
+    kind[(first == ord("f")) & _is_blank(second)] = _F
+    is_v = first == ord("v")
+    kind[is_v & _is_blank(second)] = _V
+    maybe_vn = np.flatnonzero(is_v & (second == ord("n")))
+    kind[maybe_vn[_is_blank(chars[keyword[maybe_vn] + 2])]] = _VN
+    start = keyword + 2
+    start[kind == _VN] += 1
+    geometry = kind >= 0
+    if not geometry.all():
+        kind, start, line_end = kind[geometry], start[geometry], line_end[geometry]
+    _skip_blanks(chars, start)
+    end = line_end  # exclusive; the byte there (newline or '#') becomes the separator
+    if b"#" in data:
+        hashes = np.flatnonzero(chars == _HASH)
+        following = np.searchsorted(hashes, start)
+        hash_at = hashes[np.minimum(following, len(hashes) - 1)]
+        end = np.where((following < len(hashes)) & (hash_at < line_end), hash_at, line_end)
+
+    texts, line_counts = [], []
+    for which in (_V, _VN, _F):
+        lines = np.flatnonzero(kind == which)
+        line_counts.append(len(lines))
+        cut = None if end is line_end else end[lines] != line_end[lines]
+        texts.append(_gather_lines(chars, start[lines], end[lines], cut))
+    return kind, texts, line_counts
+
+
+def _gather_lines(chars, start, end, cut) -> bytes:
+    """chars[start[i]:end[i]] for all i, joined by newlines; ``cut``: where chars[end] is not a newline (or None)."""
+    if len(start) == 0:
+        return b""
+    # Each line's bytes and the byte at its end, selected by a mask built from run lengths (no
+    # index array per byte). The mask only spans this kind's lines: in the usual file, all v lines
+    # then all f lines, each kind costs a pass over its own part of the file only.
+    span_start = start[0]
+    lengths = np.empty(2 * len(start), dtype=np.int64)
+    lengths[0] = 0
+    lengths[2::2] = start[1:] - end[:-1] - 1
+    lengths[1::2] = end - start + 1
+    selected = np.zeros(len(lengths), dtype=bool)
+    selected[1::2] = True
+    text = chars[span_start:end[-1] + 1][np.repeat(selected, lengths)]
+    if cut is not None and cut.any():
+        text[(np.cumsum(lengths[1::2]) - 1)[cut]] = _NEWLINE
+    return text[:-1].tobytes()
+
+
+# ---- numbers
+
+
+def _normalize_blanks(text: bytes) -> bytes:
+    """Single spaces between the tokens of each line and none at line ends."""
+    # The regular expressions cost seconds on a 70 MB file; most writers separate tokens with
+    # single spaces already, which a few substring searches (fast, C-level) can confirm.
+    if any(blank in text for blank in (b"  ", b"\t", b"\f", b"\v")):
+        text = _RUNS_OF_BLANKS.sub(b" ", text)
+    if b" \n" in text or b"\n " in text:
+        text = _BLANKS_AROUND_NEWLINE.sub(b"\n", text)
+    return text.strip(b" ")
+
+
+def _tokens_per_line(text: bytes, n_lines: int) -> np.ndarray:
+    """Token count of each of the n_lines lines of a _normalize_blanks text."""
+    if n_lines == 0:
+        return np.zeros(0, dtype=np.int64)
+    chars = np.frombuffer(text, dtype=np.uint8)
+    newline = np.flatnonzero(chars == ord("\n"))
+    line_end = np.append(newline, len(chars))
+    line_start = np.insert(newline + 1, 0, 0)
+    # Spaces per line from the sorted space positions (a running count over every character
+    # would be an int64 array 8 times the file's size).
+    spaces = np.flatnonzero(chars == ord(" "))
+    count = np.searchsorted(spaces, line_end) - np.searchsorted(spaces, line_start) + 1
+    count[line_end == line_start] = 0
+    return count
+
+
+def _parse_numbers(text: bytes, dtype, expected: int, what: str, path: str) -> np.ndarray:
+    """All whitespace-separated numbers of text; MeshError unless there are exactly ``expected``."""
+    with warnings.catch_warnings():
+        # numpy warns (DeprecationWarning) and returns a partial result at the first bad token
+        warnings.simplefilter("error")
+        try:
+            values = np.fromstring(text, dtype=dtype, sep=" ") if expected else np.zeros(0, dtype)
+        except (ValueError, DeprecationWarning):
+            values = None
+    if values is None or len(values) != expected:
+        raise MeshError(f"{path}: malformed {what}: not all values are numbers")
+    return values
+
+
+# ---- the three kinds of lines
+
+
+def _obj_vertices(text, n_lines, path) -> tuple[np.ndarray, np.ndarray | None]:
+    """Positions (n,3) and colours (n,3) | None of the v lines (their payloads joined by newlines):
+    x y z [w] or x y z r g b [a]."""
+    if n_lines == 0:
         raise MeshError(f"{path}: the file has faces but no vertices (v lines)")
-    text = _join_lines(payloads)
-    counts = _tokens_per_line(text, len(payloads))
+    text = _normalize_blanks(text)
+    counts = _tokens_per_line(text, n_lines)
     values = _parse_numbers(text, np.float64, int(counts.sum()), "vertex (v) line", path)
     bad = ~np.isin(counts, (3, 4, 6, 7))
     if bad.any():
@@ -167,22 +264,23 @@ def _obj_vertices(payloads, path) -> tuple[np.ndarray, np.ndarray | None]:
     return positions, colors
 
 
-def _obj_normals(payloads, path) -> np.ndarray:
-    """The vn lines as (k,3) float64 (not normalised)."""
-    if len(payloads) == 0:
+def _obj_normals(text, n_lines, path) -> np.ndarray:
+    """The vn lines (their payloads joined by newlines) as (k,3) float64 (not normalised)."""
+    if n_lines == 0:
         return np.zeros((0, 3))
-    text = _join_lines(payloads)
-    counts = _tokens_per_line(text, len(payloads))
+    text = _normalize_blanks(text)
+    counts = _tokens_per_line(text, n_lines)
     if np.any(counts != 3):
         raise MeshError(f"{path}: normal (vn) {int(np.flatnonzero(counts != 3)[0]) + 1} does not have 3 numbers")
-    return _parse_numbers(text, np.float64, 3 * len(payloads), "normal (vn) line", path).reshape(-1, 3)
+    return _parse_numbers(text, np.float64, 3 * n_lines, "normal (vn) line", path).reshape(-1, 3)
 
 
-def _obj_faces(payloads, path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Raw (1-based or negative, 0 = absent) v and vn index per corner, and corners per face."""
+def _obj_faces(text, n_lines, path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Raw (1-based or negative, 0 = absent) v and vn index per corner, and corners per face, of the
+    f lines (their payloads joined by newlines)."""
     # Make empty fields explicit ("1//3" -> "1/0/3"): 0 is never a valid OBJ index, so it can
     # stand for "absent" once every corner has its fields in place.
-    text = _join_lines(payloads)
+    text = _normalize_blanks(text)
     if b"/" in text:
         text = _EMPTY_INDEX_FIELD.sub(b"/0", text)
     chars = np.frombuffer(text, dtype=np.uint8)
@@ -209,7 +307,7 @@ def _obj_faces(payloads, path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     if np.any(fields > 3):
         raise MeshError(f"{path}: malformed face (f line): a vertex reference has more than v/vt/vn")
     face_of_corner = np.cumsum(starts_face[corner_token]) - 1
-    counts = np.bincount(face_of_corner, minlength=len(payloads))
+    counts = np.bincount(face_of_corner, minlength=n_lines)
     if np.any(counts < 3):
         face = int(np.flatnonzero(counts < 3)[0])
         raise MeshError(f"{path}: face {face + 1} (f line) has {int(counts[face])} vertices; a face needs at least 3")
@@ -220,6 +318,9 @@ def _obj_faces(payloads, path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         face = int(face_of_corner[np.flatnonzero(corner_v == 0)[0]])
         raise MeshError(f"{path}: face {face + 1} (f line) has vertex index 0 (OBJ indices start at 1)")
     return corner_v, corner_vn, counts
+
+
+# ---- indices
 
 
 def _resolve_obj_indices(raw, defined_before, total, face_of_corner, what, path) -> np.ndarray:
