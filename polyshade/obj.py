@@ -37,10 +37,9 @@ import numpy as np
 from polyshade.errors import MeshError
 
 _V, _VN, _F = 0, 1, 2
-_NEWLINE, _SPACE, _TAB, _HASH = ord("\n"), ord(" "), ord("\t"), ord("#")
+_NEWLINE, _SPACE, _TAB, _HASH, _SLASH = ord("\n"), ord(" "), ord("\t"), ord("#"), ord("/")
 _RUNS_OF_BLANKS = re.compile(rb"[ \t\f\v]+")
 _BLANKS_AROUND_NEWLINE = re.compile(rb" ?\n ?")
-_EMPTY_INDEX_FIELD = re.compile(rb"/(?=[/ \n]|\Z)")
 
 
 def read_obj(data: bytes, path: str) -> dict:
@@ -64,9 +63,9 @@ def read_obj(data: bytes, path: str) -> dict:
 
     v_index = _resolve_obj_indices(corner_v, v_before[face_of_corner], len(positions), face_of_corner,
                                    "vertex", path)
-    has_vn = corner_vn != 0
+    has_vn = None if corner_vn is None else corner_vn != 0
     sizes = polygon_histogram(counts)
-    if not has_vn.any():
+    if has_vn is None or not has_vn.any():
         return dict(vertices=positions, triangles=fan_triangulate(v_index, counts),
                     file_normals=None, vertex_colors=colors, polygon_sizes=sizes)
 
@@ -195,8 +194,15 @@ def _gather_lines(chars, start, end, cut) -> bytes:
 
 def _normalize_blanks(text: bytes) -> bytes:
     """Single spaces between the tokens of each line and none at line ends."""
-    # The regular expressions cost seconds on a 70 MB file; most writers separate tokens with
-    # single spaces already, which a few substring searches (fast, C-level) can confirm.
+    if not any(blank in text for blank in (b"\t", b"\f", b"\v")):  # memchr: fast
+        # Most writers separate tokens with single spaces already. Then no separator (space or
+        # newline) follows another, which one vectorised pass confirms: several times cheaper
+        # than searching for "  ", " \n" and "\n " (a "\n\n", an empty line, takes the slow path).
+        chars = np.frombuffer(text, dtype=np.uint8)
+        separator = (chars == _SPACE) | (chars == _NEWLINE)
+        if not (separator[1:] & separator[:-1]).any():
+            return text.strip(b" ")
+    # The regular expressions cost seconds on a 70 MB file: only run where they change something.
     if any(blank in text for blank in (b"  ", b"\t", b"\f", b"\v")):
         text = _RUNS_OF_BLANKS.sub(b" ", text)
     if b" \n" in text or b"\n " in text:
@@ -209,27 +215,42 @@ def _tokens_per_line(text: bytes, n_lines: int) -> np.ndarray:
     if n_lines == 0:
         return np.zeros(0, dtype=np.int64)
     chars = np.frombuffer(text, dtype=np.uint8)
-    newline = np.flatnonzero(chars == ord("\n"))
+    separator = (chars == _SPACE) | (chars == _NEWLINE)
+    if len(chars) and chars[0] != _NEWLINE and chars[-1] != _NEWLINE and not (separator[1:] & separator[:-1]).any():
+        # No empty line (in a normalised text only an empty line puts two separators in a row), so
+        # a line's tokens are the separators from the one after the previous newline to its own.
+        separators = chars[separator]
+        newline = np.flatnonzero(separators == _NEWLINE)
+        return np.diff(newline, prepend=-1, append=len(separators))
+    newline = np.flatnonzero(chars == _NEWLINE)
     line_end = np.append(newline, len(chars))
     line_start = np.insert(newline + 1, 0, 0)
     # Spaces per line from the sorted space positions (a running count over every character
     # would be an int64 array 8 times the file's size).
-    spaces = np.flatnonzero(chars == ord(" "))
+    spaces = np.flatnonzero(chars == _SPACE)
     count = np.searchsorted(spaces, line_end) - np.searchsorted(spaces, line_start) + 1
     count[line_end == line_start] = 0
     return count
 
 
-def _parse_numbers(text: bytes, dtype, expected: int, what: str, path: str) -> np.ndarray:
-    """All whitespace-separated numbers of text; MeshError unless there are exactly ``expected``."""
+def _numbers(text: bytes, dtype, expected: int) -> np.ndarray | None:
+    """All whitespace-separated numbers of text, or None unless there are exactly ``expected``."""
+    if expected == 0:
+        return np.zeros(0, dtype)
     with warnings.catch_warnings():
         # numpy warns (DeprecationWarning) and returns a partial result at the first bad token
         warnings.simplefilter("error")
         try:
-            values = np.fromstring(text, dtype=dtype, sep=" ") if expected else np.zeros(0, dtype)
+            values = np.fromstring(text, dtype=dtype, sep=" ")
         except (ValueError, DeprecationWarning):
-            values = None
-    if values is None or len(values) != expected:
+            return None
+    return values if len(values) == expected else None
+
+
+def _parse_numbers(text: bytes, dtype, expected: int, what: str, path: str) -> np.ndarray:
+    """_numbers, or MeshError naming ``what``."""
+    values = _numbers(text, dtype, expected)
+    if values is None:
         raise MeshError(f"{path}: malformed {what}: not all values are numbers")
     return values
 
@@ -245,6 +266,8 @@ def _obj_vertices(text, n_lines, path) -> tuple[np.ndarray, np.ndarray | None]:
     text = _normalize_blanks(text)
     counts = _tokens_per_line(text, n_lines)
     values = _parse_numbers(text, np.float64, int(counts.sum()), "vertex (v) line", path)
+    if np.all(counts == 3):
+        return values.reshape(-1, 3), None
     bad = ~np.isin(counts, (3, 4, 6, 7))
     if bad.any():
         raise MeshError(f"{path}: vertex {int(np.flatnonzero(bad)[0]) + 1} has {int(counts[bad][0])} numbers; "
@@ -275,33 +298,97 @@ def _obj_normals(text, n_lines, path) -> np.ndarray:
     return _parse_numbers(text, np.float64, 3 * n_lines, "normal (vn) line", path).reshape(-1, 3)
 
 
-def _obj_faces(text, n_lines, path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Raw (1-based or negative, 0 = absent) v and vn index per corner, and corners per face, of the
-    f lines (their payloads joined by newlines)."""
-    # Make empty fields explicit ("1//3" -> "1/0/3"): 0 is never a valid OBJ index, so it can
-    # stand for "absent" once every corner has its fields in place.
+def _obj_faces(text, n_lines, path) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
+    """Raw (1-based or negative) v index per corner, vn index per corner (0 = absent) or None when no
+    corner has one, and corners per face, of the f lines (their payloads joined by newlines)."""
     text = _normalize_blanks(text)
-    if b"/" in text:
-        text = _EMPTY_INDEX_FIELD.sub(b"/0", text)
+    return _regular_faces(text, n_lines) or _any_faces(text, n_lines, path)
+
+
+def _regular_faces(text, n_lines) -> tuple[np.ndarray, np.ndarray | None, np.ndarray] | None:
+    """_obj_faces of faces that all have the first one's layout (all "1 2 3", all "1//1 2//2 3//3",
+    ...), or None.
+
+    Most files are written so. Then the corners are strided views of the numbers, empty fields need
+    not be filled in, and the per-token bookkeeping of _any_faces is not needed. None also for
+    anything malformed: _any_faces names the problem.
+    """
     chars = np.frombuffer(text, dtype=np.uint8)
-    separator_mask = (chars == ord(" ")) | (chars == ord("/")) | (chars == ord("\n"))
-    separators = chars[separator_mask]
-    separator_at = np.flatnonzero(separator_mask)
+    if len(chars) == 0:
+        return None
+    blank_or_newline = (chars == _SPACE) | (chars == _NEWLINE)
+    has_slash = b"/" in text
+    separator = blank_or_newline | (chars == _SLASH) if has_slash else blank_or_newline
+    # Tokens are never empty, except fields after a '/' ("1//3", "1/2/"): a separator at either
+    # end, or after a blank or newline, is malformed (an empty vertex reference).
+    if separator[0] or separator[-1] or (blank_or_newline[:-1] & separator[1:]).any():
+        return None
+    after = np.append(chars[separator], _NEWLINE)  # the separator after each token
+    fields = 1 + int(np.argmax(after != _SLASH))  # of the first corner
+    face_tokens = 1 + int(np.argmax(after == _NEWLINE))  # of the first face
+    corners = face_tokens // fields
+    if fields > 3 or face_tokens % fields or corners < 3 or len(after) != n_lines * face_tokens:
+        return None
+    layout = np.array(([_SLASH] * (fields - 1) + [_SPACE]) * corners, dtype=np.uint8)
+    layout[-1] = _NEWLINE
+    if not (after.reshape(n_lines, face_tokens) == layout).all():
+        return None
+    numbers_per_corner, vn_column = 1, None
+    if has_slash:
+        # Which fields are empty (the vt of "1//3"), from the byte after each '/': the same in
+        # every corner, or this is not one layout.
+        empty = separator[1:][chars[:-1] == _SLASH].reshape(-1, fields - 1)
+        if not (empty == empty[0]).all():
+            return None
+        numbers_per_corner = fields - int(empty[0].sum())
+        if fields == 3 and not empty[0, 1]:
+            vn_column = numbers_per_corner - 1
+        text = text.replace(b"/", b" ")
+    numbers = _numbers(text, np.int64, n_lines * corners * numbers_per_corner)
+    if numbers is None:
+        return None
+    corner_v = numbers[::numbers_per_corner]
+    if not corner_v.all():  # an index 0
+        return None
+    corner_vn = None if vn_column is None else numbers[vn_column::numbers_per_corner]
+    return corner_v, corner_vn, np.full(n_lines, corners, dtype=np.int64)
+
+
+def _fill_empty_fields(text: bytes) -> bytes:
+    """"1//3" -> "1/0/3", "1/" -> "1/0": a 0 after every '/' followed by a separator or the end."""
+    chars = np.frombuffer(text, dtype=np.uint8)
+    slash = np.flatnonzero(chars == _SLASH)
+    following = chars[np.minimum(slash + 1, len(chars) - 1)]
+    empty = (slash == len(chars) - 1) | (following == _SLASH) | (following == _SPACE) | (following == _NEWLINE)
+    if not empty.any():
+        return text
+    return np.insert(chars, slash[empty] + 1, ord("0")).tobytes()
+
+
+def _any_faces(text, n_lines, path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """_obj_faces of any normalised f text, or the MeshError that names what is wrong with it."""
+    if b"/" in text:
+        # Make empty fields explicit ("1//3" -> "1/0/3"): 0 is never a valid OBJ index, so it can
+        # stand for "absent" once every corner has its fields in place.
+        text = _fill_empty_fields(text)
+    chars = np.frombuffer(text, dtype=np.uint8)
+    separator_mask = (chars == _SPACE) | (chars == _SLASH) | (chars == _NEWLINE)
     # An empty reference (two separators in a row, or one at either end) cannot be read.
-    adjacent = np.flatnonzero(np.diff(separator_at) == 1)
-    if len(chars) == 0 or separator_mask[0] or separator_mask[-1] or len(adjacent):
-        where = separator_at[adjacent[0]] if len(adjacent) else 0
-        face = 1 + int(np.count_nonzero(chars[:where] == ord("\n")))
+    adjacent = separator_mask[1:] & separator_mask[:-1]
+    if len(chars) == 0 or separator_mask[0] or separator_mask[-1] or adjacent.any():
+        where = int(np.argmax(adjacent)) if adjacent.any() else 0
+        face = 1 + int(np.count_nonzero(chars[:where] == _NEWLINE))
         raise MeshError(f"{path}: malformed face (f line) near face {face}: an empty vertex reference")
+    separators = chars[separator_mask]
     n_tokens = len(separators) + 1
     numbers = _parse_numbers(text.replace(b"/", b" "), np.int64, n_tokens, "face (f) line", path)
     # What follows each token decides its role: '/' = the next token is the next field of the same
     # corner, ' ' = the next token starts a corner, '\n' = the next token starts a face.
-    after = np.append(separators, ord("\n"))
+    after = np.append(separators, _NEWLINE)
     starts_corner = np.ones(n_tokens, dtype=bool)
-    starts_corner[1:] = after[:-1] != ord("/")
+    starts_corner[1:] = after[:-1] != _SLASH
     starts_face = np.ones(n_tokens, dtype=bool)
-    starts_face[1:] = after[:-1] == ord("\n")
+    starts_face[1:] = after[:-1] == _NEWLINE
     corner_token = np.flatnonzero(starts_corner)
     fields = np.diff(np.append(corner_token, n_tokens))
     if np.any(fields > 3):

@@ -1,10 +1,11 @@
 """polyshade.obj: generated OBJ texts in every form the reader accepts against the plain line-by-line
-oracle (tests/meshfile_oracle.py).
+oracle (tests/meshfile_oracle.py), and the shortcuts of the vectorised reader against its general path.
 
 The shared real meshes are compared with the oracle in test_mesh.py; malformed files in
 test_mesh.py (messages) and test_stress_badfiles.py (never another exception).
 """
 
+import re
 from collections import Counter
 
 import numpy as np
@@ -13,6 +14,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import meshfile_oracle as oracle
+from polyshade import obj
 from polyshade.mesh import Mesh, read_obj
 
 SETTINGS = settings(max_examples=200, deadline=None, derandomize=True,
@@ -161,3 +163,45 @@ def test_obj_corner_cases_as_the_oracle_reads_them(tmp_path, text):
     path = tmp_path / "case.obj"
     path.write_bytes(text.encode())
     assert_same_arrays(read_obj(path.read_bytes(), str(path)), expected_from_oracle(path))
+
+
+@SETTINGS
+@given(lines=obj_lines())
+def test_regular_faces_shortcut_gives_the_general_result(lines):
+    """Faces all written one way ("1 2 3", "1//1 2//2 3//3", ...) skip the general corner
+    bookkeeping and the filling of empty fields; the result must be the same."""
+    data = "".join(" ".join(tokens) + "\n" for tokens in lines).encode()
+    text = obj._normalize_blanks(obj._geometry_lines(obj._normalize_line_ends(data))[1][obj._F])
+    n_faces = text.count(b"\n") + 1
+    shortcut = obj._regular_faces(text, n_faces)
+    if shortcut is None:
+        return
+    corner_v, corner_vn, counts = obj._any_faces(text, n_faces, "general.obj")
+    np.testing.assert_array_equal(shortcut[0], corner_v)
+    np.testing.assert_array_equal(shortcut[2], counts)
+    if shortcut[1] is None:
+        assert not corner_vn.any()
+    else:
+        np.testing.assert_array_equal(shortcut[1], corner_vn)
+
+
+def test_regular_faces_shortcut_is_taken():
+    for faces in (b"1 2 3\n3 2 1", b"1/1 2/2 3/3 4/4", b"1//1 2//2 3//3\n1//1 2//2 3//3", b"1/1/1 2/2/2 3/3/3"):
+        assert obj._regular_faces(faces, faces.count(b"\n") + 1) is not None, faces
+    # (a trailing '/', "1// 2// 3//", also takes the general path: rare, and there the last byte is a separator)
+    for faces in (b"1 2 3\n1 2 3 4", b"1//1 2/2 3//3", b"1//1 2/1/1 3//1", b"1 2", b"1 0 2", b"1 2 3\n",
+                  b"1 2 x", b"1/2/3/4 1/2/3/4 1/2/3/4", b"1// 2// 3//"):
+        assert obj._regular_faces(faces, faces.count(b"\n") + 1) is None, faces
+
+
+@pytest.mark.parametrize("text", [b"", b"a b", b"a  b", b" a b ", b"a \nb", b"a\n b", b"a \n b\n\nc",
+                                  b"a\tb\x0bc\x0cd", b"\n", b"a\n", b"\na", b"  ", b"a \t \n \t b"])
+def test_normalize_blanks_shortcut_gives_the_regular_expressions_result(text):
+    expected = re.sub(rb" ?\n ?", b"\n", re.sub(rb"[ \t\f\v]+", b" ", text)).strip(b" ")
+    assert obj._normalize_blanks(text) == expected
+
+
+@pytest.mark.parametrize("text", [b"1//3", b"1/", b"1/2/", b"1///", b"1//", b"1/2 3//4\n5/ 6", b"1", b"", b"/",
+                                  b"//", b"1/2/3", b"1//2//3", b"1/\n2//"])
+def test_fill_empty_fields_as_the_regular_expression(text):
+    assert obj._fill_empty_fields(text) == re.sub(rb"/(?=[/ \n]|\Z)", b"/0", text)
