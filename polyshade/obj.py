@@ -51,18 +51,11 @@ def read_obj(data: bytes, path: str) -> dict:
         raise MeshError(f"{path}: no vertices or faces found; is this an OBJ file?")
     if line_counts[_F] == 0:
         raise MeshError(f"{path}: the file has no faces (f lines)")
-    is_v, is_vn, is_f = kind == _V, kind == _VN, kind == _F
-
     positions, colors = _obj_vertices(texts[_V], line_counts[_V], path)
     normals = _obj_normals(texts[_VN], line_counts[_VN], path)
-    # Relative indices count back from the v / vn lines read before each face line.
-    v_before = np.cumsum(is_v)[is_f]
-    vn_before = np.cumsum(is_vn)[is_f]
     corner_v, corner_vn, counts = _obj_faces(texts[_F], line_counts[_F], path)
-    face_of_corner = np.repeat(np.arange(len(counts)), counts)
 
-    v_index = _resolve_obj_indices(corner_v, v_before[face_of_corner], len(positions), face_of_corner,
-                                   "vertex", path)
+    v_index = _resolve_obj_indices(corner_v, kind, counts, None, _V, len(positions), "vertex", path)
     has_vn = None if corner_vn is None else corner_vn != 0
     sizes = polygon_histogram(counts)
     if has_vn is None or not has_vn.any():
@@ -70,8 +63,8 @@ def read_obj(data: bytes, path: str) -> dict:
                     file_normals=None, vertex_colors=colors, polygon_sizes=sizes)
 
     vn_index = np.full(len(corner_vn), -1, dtype=np.int64)
-    vn_index[has_vn] = _resolve_obj_indices(corner_vn[has_vn], vn_before[face_of_corner[has_vn]], len(normals),
-                                            face_of_corner[has_vn], "normal", path)
+    vn_index[has_vn] = _resolve_obj_indices(corner_vn[has_vn], kind, counts, has_vn, _VN, len(normals), "normal",
+                                            path)
     # One vertex per distinct (v, vn) pair, in order of first use: a position with several
     # normals (a crease, a flat-shaded cube) is split, as the file intends.
     key = v_index * (len(normals) + 1) + (vn_index + 1)
@@ -410,8 +403,23 @@ def _any_faces(text, n_lines, path) -> tuple[np.ndarray, np.ndarray, np.ndarray]
 # ---- indices
 
 
-def _resolve_obj_indices(raw, defined_before, total, face_of_corner, what, path) -> np.ndarray:
-    """0-based indices from OBJ's 1-based (positive) or relative (negative) ones, range-checked."""
+def _resolve_obj_indices(raw, kind, counts, corners, which, total, what, path) -> np.ndarray:
+    """0-based indices from OBJ's 1-based (positive) or relative (negative) ones, range-checked.
+
+    raw: per corner (of all corners, or of those where ``corners`` is True), into the lines of kind
+    ``which`` (_V or _VN); kind: per geometry line; counts: corners per face.
+    """
+    if raw.min() > 0:
+        index = raw - 1
+        if index.max() < total:
+            # The usual file: no relative index and none out of range, so the per-corner arrays
+            # below (two int64 arrays the size of the corners) are not needed.
+            return index
+    # Relative indices count back from the lines of that kind read before each face line.
+    face_of_corner = np.repeat(np.arange(len(counts)), counts)
+    if corners is not None:
+        face_of_corner = face_of_corner[corners]
+    defined_before = np.cumsum(kind == which)[kind == _F][face_of_corner]
     index = np.where(raw > 0, raw - 1, defined_before + raw)
     bad = (index < 0) | (index >= total)
     if np.any(bad):
