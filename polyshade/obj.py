@@ -65,16 +65,8 @@ def read_obj(data: bytes, path: str) -> dict:
     vn_index = np.full(len(corner_vn), -1, dtype=np.int64)
     vn_index[has_vn] = _resolve_obj_indices(corner_vn[has_vn], kind, counts, has_vn, _VN, len(normals), "normal",
                                             path)
-    # One vertex per distinct (v, vn) pair, in order of first use: a position with several
-    # normals (a crease, a flat-shaded cube) is split, as the file intends.
-    key = v_index * (len(normals) + 1) + (vn_index + 1)
-    _, first_use, inverse = np.unique(key, return_index=True, return_inverse=True)
-    order = np.argsort(first_use, kind="stable")
-    rank = np.empty(len(order), dtype=np.int64)
-    rank[order] = np.arange(len(order))
-    corner_vertex = rank[inverse.reshape(-1)]
-    first_corner = first_use[order]
-    vertex_normals = np.full((len(order), 3), np.nan)
+    corner_vertex, first_corner = _split_by_normal(v_index, vn_index, len(positions), len(normals))
+    vertex_normals = np.full((len(first_corner), 3), np.nan)
     with_normal = vn_index[first_corner] >= 0
     vertex_normals[with_normal] = normals[vn_index[first_corner][with_normal]]
     return dict(vertices=positions[v_index[first_corner]],
@@ -82,6 +74,33 @@ def read_obj(data: bytes, path: str) -> dict:
                 file_normals=vertex_normals,
                 vertex_colors=None if colors is None else colors[v_index[first_corner]],
                 polygon_sizes=sizes)
+
+
+def _split_by_normal(v_index, vn_index, n_positions, n_normals) -> tuple[np.ndarray, np.ndarray]:
+    """One vertex per distinct (v, vn) pair, in order of first use: a position with several normals
+    (a crease, a flat-shaded cube) is split, as the file intends.
+
+    v_index, vn_index: per corner, 0-based (vn -1 where the corner has none). Returns the vertex of
+    each corner and the first corner of each vertex.
+    """
+    corners = len(v_index)
+    # Usually a position has the same normal (or none) wherever it is used, "1//1 2//2 3//3": then
+    # the pairs are the positions used, and their first uses are found without sorting the corners.
+    normal_of = np.full(n_positions, -2, dtype=np.int64)
+    normal_of[v_index] = vn_index
+    if np.array_equal(normal_of[v_index], vn_index):
+        first_use = np.full(n_positions, corners, dtype=np.int64)
+        np.minimum.at(first_use, v_index, np.arange(corners))
+        first_corner = np.sort(first_use[first_use < corners])
+        vertex_of_position = np.empty(n_positions, dtype=np.int64)
+        vertex_of_position[v_index[first_corner]] = np.arange(len(first_corner))
+        return vertex_of_position[v_index], first_corner
+    key = v_index * (n_normals + 1) + (vn_index + 1)
+    _, first_use, inverse = np.unique(key, return_index=True, return_inverse=True)
+    order = np.argsort(first_use, kind="stable")
+    rank = np.empty(len(order), dtype=np.int64)
+    rank[order] = np.arange(len(order))
+    return rank[inverse.reshape(-1)], first_use[order]
 
 
 # ---- lines

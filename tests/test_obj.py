@@ -205,3 +205,20 @@ def test_normalize_blanks_shortcut_gives_the_regular_expressions_result(text):
                                   b"//", b"1/2/3", b"1//2//3", b"1/\n2//"])
 def test_fill_empty_fields_as_the_regular_expression(text):
     assert obj._fill_empty_fields(text) == re.sub(rb"/(?=[/ \n]|\Z)", b"/0", text)
+
+
+@SETTINGS
+@given(st.integers(1, 6).flatmap(lambda n: st.tuples(
+    st.just(n), st.lists(st.tuples(st.integers(0, n - 1), st.integers(-1, 2)), min_size=1, max_size=40),
+    st.booleans())))
+def test_split_by_normal_numbers_pairs_by_first_use(case):
+    """Both ways of splitting (without sorting when each position has one normal, by np.unique
+    otherwise) number the distinct (v, vn) pairs in order of first use."""
+    n_positions, pairs, one_normal_each = case
+    if one_normal_each:
+        pairs = [(v, v % 3 - 1) for v, _ in pairs]  # vn a function of v, -1 (none) included
+    v_index, vn_index = (np.array(column, dtype=np.int64) for column in zip(*pairs))
+    corner_vertex, first_corner = obj._split_by_normal(v_index, vn_index, n_positions, 3)
+    numbered = {pair: i for i, pair in enumerate(dict.fromkeys(pairs))}
+    np.testing.assert_array_equal(corner_vertex, [numbered[pair] for pair in pairs])
+    np.testing.assert_array_equal(first_corner, [pairs.index(pair) for pair in numbered])
