@@ -25,6 +25,12 @@ of each kind gathered with one byte mask into one text per kind (the payloads jo
 so no Python object is made per line; numbers are parsed by ``np.fromstring`` (C speed, correctly
 rounded floats). Since the face indices only mean something together with the count of
 ``v``/``vn`` lines before each face line, the kind of every geometry line is kept in file order.
+The common cases have shortcuts, each checked for and otherwise left to the general code (which
+also names what is wrong with a malformed file): text already single-spaced, v lines of three
+numbers, faces all written one way (``1 2 3``, ``1//1 2//2 3//3``: the corners are strided views
+of the numbers), positive indices (no per-corner count of the lines before each face), each
+position with one normal (no sort to split vertices by normal). Arrays the size of the file are
+uint8 or bool; int64 ones have one entry per line, token or corner.
 """
 
 from __future__ import annotations
@@ -40,6 +46,8 @@ _V, _VN, _F = 0, 1, 2
 _NEWLINE, _SPACE, _TAB, _HASH, _SLASH = ord("\n"), ord(" "), ord("\t"), ord("#"), ord("/")
 _RUNS_OF_BLANKS = re.compile(rb"[ \t\f\v]+")
 _BLANKS_AROUND_NEWLINE = re.compile(rb" ?\n ?")
+_NOT_BLANK = re.compile(rb"[^ \t]")
+_BLANK_STEPS = 8
 
 
 def read_obj(data: bytes, path: str) -> dict:
@@ -122,16 +130,22 @@ def _is_blank(chars: np.ndarray) -> np.ndarray:
     return (chars == _SPACE) | (chars == _TAB)
 
 
-def _skip_blanks(chars: np.ndarray, at: np.ndarray) -> None:
-    """Advance each position of ``at`` (in place) past spaces and tabs.
+def _skip_blanks(data: bytes, chars: np.ndarray, at: np.ndarray) -> None:
+    """Advance each position of ``at`` (in place) past spaces and tabs; every line ends in a newline,
+    so no position runs past its line.
 
-    Every line ends in a newline, so no position runs past its line. One step per blank, but
-    only for the positions still on one: usually none are, or all move once.
+    Usually no position is on a blank, or all are on one (the blank after the keyword): a few
+    vectorised steps, each moving the positions still on a blank by one. Longer runs (deep
+    indentation, padding) then take one C-level search each rather than a numpy step per blank.
     """
     moving = np.flatnonzero(_is_blank(chars[at]))
-    while len(moving):
+    for _ in range(_BLANK_STEPS):
+        if len(moving) == 0:
+            return
         at[moving] += 1
         moving = moving[_is_blank(chars[at[moving]])]
+    for i in moving.tolist():
+        at[i] = _NOT_BLANK.search(data, int(at[i])).start()
 
 
 def _geometry_lines(data: bytes) -> tuple[np.ndarray, list[bytes], list[int]]:
@@ -145,7 +159,7 @@ def _geometry_lines(data: bytes) -> tuple[np.ndarray, list[bytes], list[int]]:
     keyword = np.empty_like(line_end)
     keyword[0] = 0
     keyword[1:] = line_end[:-1] + 1
-    _skip_blanks(chars, keyword)  # indented lines are rare but allowed
+    _skip_blanks(data, chars, keyword)  # indented lines are rare but allowed
     first = chars[keyword]
     candidate = (first == ord("v")) | (first == ord("f"))
     if not candidate.all():  # (the subsets are copies: skip them for files of v and f lines only)
@@ -164,7 +178,7 @@ def _geometry_lines(data: bytes) -> tuple[np.ndarray, list[bytes], list[int]]:
     geometry = kind >= 0
     if not geometry.all():
         kind, start, line_end = kind[geometry], start[geometry], line_end[geometry]
-    _skip_blanks(chars, start)
+    _skip_blanks(data, chars, start)
     end = line_end  # exclusive; the byte there (newline or '#') becomes the separator
     if b"#" in data:
         hashes = np.flatnonzero(chars == _HASH)

@@ -156,10 +156,12 @@ def test_generated_obj_as_the_oracle_reads_it(tmp_path, text):
     "v 0 0 0#\nv 1 0 0 #x\nv 0 1 0\\\r0 0 1\nf 1 2 3#f 1 2 3\rf 1 2 \\\n 3\r\n",
     "v 0 0 0 1 0 0\nv 1 0 0 0 255 0\nv 0 1 0 0 0 1 1\nf 1/1/1 2/2/1 3/3/1\nvn 0 0 1\nf 1/1/-1 2/2/-1 3/3/-1",
     "vt 0 0\nvn 1 0 0\nv 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nf 1/1 2/1 3/1 4/1\nf 1//1 3//1 4//1\nf 1 2 4\n",
+    " " * 30 + "v" + " \t" * 9 + "0 0 0\nv 1 0 0\n\t\t\t\t\t\t\t\t\tv 0 1 0\nf" + " " * 12 + "1 2 3\n",
 ])
 def test_obj_corner_cases_as_the_oracle_reads_them(tmp_path, text):
     """Files the generator makes rarely: every kind switching at each line, only indented lines,
-    comments right after a number, a lone-CR continuation, mixed corner forms and polygon sizes."""
+    comments right after a number, a lone-CR continuation, mixed corner forms and polygon sizes,
+    long runs of blanks before and after keywords."""
     path = tmp_path / "case.obj"
     path.write_bytes(text.encode())
     assert_same_arrays(read_obj(path.read_bytes(), str(path)), expected_from_oracle(path))
