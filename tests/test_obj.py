@@ -47,9 +47,13 @@ def obj_lines(draw):
     def corner(form):
         if n_vn == 0:  # no normals yet to refer to
             form = "v/vt" if "vt" in form else "v"
-        vt = str(draw(st.integers(1, 9)))
-        return {"v": index(n_v), "v/vt": f"{index(n_v)}/{vt}", "v//vn": f"{index(n_v)}//{index(n_vn) if n_vn else ''}",
-                "v/vt/vn": f"{index(n_v)}/{vt}/{index(n_vn) if n_vn else ''}"}[form]
+        if form == "v":
+            return index(n_v)
+        if form == "v/vt":
+            return f"{index(n_v)}/{draw(st.integers(1, 9))}"
+        if form == "v//vn":
+            return f"{index(n_v)}//{index(n_vn)}"
+        return f"{index(n_v)}/{draw(st.integers(1, 9))}/{index(n_vn)}"
 
     for _ in range(draw(st.integers(1, 3))):  # objects, each using indices into what precedes it
         for _ in range(draw(st.integers(3, 6))):
