@@ -6,7 +6,7 @@ cache:
 
 Numba's ``Cache.load_overload`` first calls ``target_context.refresh()``, which imports and
 installs every typing and lowering registry Numba has (linalg, random, typed containers, jitclass,
-...): 0.13-0.16 s on this machine, the same again as importing numba, in a process whose whole
+...): 0.15-0.2 s on this machine, the same again as importing numba, in a process whose whole
 budget for rendering a 70k-face mesh to a PNG is 0.6 s (issue 8). Rebuilding a cached kernel needs
 none of it: the cache holds machine code, and rebuilding it only links that code and wraps its entry
 point. What it does need is the runtime (NRT), which ``refresh`` initialises first and which is
