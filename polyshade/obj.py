@@ -36,11 +36,11 @@ uint8 or bool; int64 ones have one entry per line, token or corner.
 from __future__ import annotations
 
 import re
-import warnings
 
 import numpy as np
 
 from polyshade.errors import MeshError
+from polyshade.textnumbers import parse_numbers
 
 _V, _VN, _F = 0, 1, 2
 _NEWLINE, _SPACE, _TAB, _HASH, _SLASH = ord("\n"), ord(" "), ord("\t"), ord("#"), ord("/")
@@ -263,14 +263,8 @@ def _numbers(text: bytes, dtype, expected: int) -> np.ndarray | None:
     """All whitespace-separated numbers of text, or None unless there are exactly ``expected``."""
     if expected == 0:
         return np.zeros(0, dtype)
-    with warnings.catch_warnings():
-        # numpy warns (DeprecationWarning) and returns a partial result at the first bad token
-        warnings.simplefilter("error")
-        try:
-            values = np.fromstring(text, dtype=dtype, sep=" ")
-        except (ValueError, DeprecationWarning):
-            return None
-    return values if len(values) == expected else None
+    values = parse_numbers(text, dtype)
+    return values if values is not None and len(values) == expected else None
 
 
 def _parse_numbers(text: bytes, dtype, expected: int, what: str, path: str) -> np.ndarray:

@@ -29,12 +29,12 @@ and, in ascii, anything after the last element's values (binary files may have t
 from __future__ import annotations
 
 import itertools
-import warnings
 from dataclasses import dataclass
 
 import numpy as np
 
 from polyshade.errors import MeshError
+from polyshade.textnumbers import parse_numbers
 
 # The PLY type names and their aliases -> numpy types (without byte order).
 _TYPES = {
@@ -299,23 +299,15 @@ _INT64 = np.iinfo(np.int64)
 
 def _ascii_numbers(text: bytes, path: str) -> np.ndarray:
     """The whitespace-separated numbers of ``text`` as float64: each as strtod would read it."""
-    if not text or text.isspace():
-        return np.zeros(0, _ASCII_CELL)  # (numpy reads a blank string as one garbage value)
-    with warnings.catch_warnings():
-        # numpy < 2 warns (DeprecationWarning) and returns what it read up to a token that is not
-        # a number; numpy 2 raises ValueError.
-        warnings.simplefilter("error")
-        try:
-            integers = np.fromstring(text, dtype=np.int64, sep=" ")
-            # strtoll saturates out-of-range integers, which as floats are read as they are
-            if integers.min() > _INT64.min and integers.max() < _INT64.max:
-                return integers.astype(_ASCII_CELL)  # rounds to nearest, as strtod does
-        except (ValueError, DeprecationWarning):
-            pass  # a token that is not an integer: a float, or not a number at all
-        try:
-            return np.fromstring(text, dtype=_ASCII_CELL, sep=" ")
-        except (ValueError, DeprecationWarning):
-            raise _malformed(path, "the ascii data holds a value that is not a number") from None
+    integers = parse_numbers(text, np.int64)  # None: a token is a float, or not a number at all
+    # strtoll saturates out-of-range integers, which as floats are read as they are
+    if integers is not None and (len(integers) == 0 or (integers.min() > _INT64.min
+                                                         and integers.max() < _INT64.max)):
+        return integers.astype(_ASCII_CELL)  # rounds to nearest, as strtod does
+    values = parse_numbers(text, _ASCII_CELL)
+    if values is None:
+        raise _malformed(path, "the ascii data holds a value that is not a number")
+    return values
 
 
 def _pieces_at_rows(text: bytes, rows_per_element) -> list:
