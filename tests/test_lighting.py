@@ -163,3 +163,73 @@ def test_packing_marks_whole_shininess_only():
     for shininess, steps in ((32.0, 32.0), (256.0, 256.0), (2.5, 0.0), (0.0, 0.0), (257.0, 0.0)):
         material, _ = pack_lighting(_scene([_directional((0.0, 0.0, 1.0))], shininess=shininess), np.zeros(3))
         assert material[M_POWER_STEPS] == steps
+
+
+# illuminate_columns, the SIMD form every kernel lights with, against illuminate, the model as SPEC
+# states it: the same bits for every kind of light, reflection and exponent, and every edge case
+# illuminate handles by a branch.
+_LIGHT_SETS = {
+    "directional": [_directional((0.3, 0.5, 0.8)), _directional((-1.0, 0.2, 0.1), (0.3, 0.2, 0.5))],
+    "point": [_point((1.0, 2.0, 2.0), (0.9, 0.7, 0.4), attenuation=(1.0, 0.1, 0.05)), _point((0.0, 0.0, 0.0))],
+    "mixed": [_point((0.5, -1.0, 1.5), (0.8, 0.9, 1.0)), _directional((0.0, 0.0, 1.0), (0.2, 0.2, 0.2))],
+}
+
+
+def _random_points(rng, k):
+    positions = rng.normal(size=(k, 3))
+    positions[:4] = 0.0                        # on the point light at the origin: zero distance
+    positions[4] = (0.0, 0.0, 5.0)             # at the eye: V = 0
+    normals = rng.normal(size=(k, 3))
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    normals[5] = (0.0, 0.0, 1.0)               # N.L exactly 0 for light (1, 0, 0)-like cases below
+    colors = rng.uniform(0.0, 1.0, size=(k, 3))
+    return positions, normals, colors
+
+
+@pytest.mark.parametrize("lights", sorted(_LIGHT_SETS))
+@pytest.mark.parametrize("reflection", ["phong", "blinn"])
+@pytest.mark.parametrize("ks, shininess", [(0.5, 32.0), (0.5, 7.5), (0.5, 0.0), (0.5, 256.0), (0.0, 32.0)])
+def test_illuminate_columns_gives_illuminate_bits(lights, reflection, ks, shininess):
+    from polyshade.kernels.lighting import (COLUMNS, W_CB, W_CG, W_CR, W_NX, W_NY, W_NZ, W_PX, W_PY, W_PZ, W_R,
+                                            W_G, W_B, W_ROWS, illuminate_columns)
+
+    scene = _scene(_LIGHT_SETS[lights], reflection=reflection, ks=ks, shininess=shininess)
+    eye = np.array([0.0, 0.0, 5.0])
+    material, packed = pack_lighting(scene, eye)
+    rng = np.random.default_rng(11)
+    for m in (1, 5, COLUMNS - 1, COLUMNS):
+        positions, normals, colors = _random_points(rng, max(m, 6))
+        positions, normals, colors = positions[:m], normals[:m], colors[:m]
+        work = np.full(W_ROWS * COLUMNS, np.nan)   # leftovers must not leak into the result
+        for rows, values in (((W_NX, W_NY, W_NZ), normals), ((W_PX, W_PY, W_PZ), positions),
+                             ((W_CR, W_CG, W_CB), colors)):
+            for axis, row in enumerate(rows):
+                work[row * COLUMNS:row * COLUMNS + m] = values[:, axis]
+        illuminate_columns(work, m, material, packed)
+        got = np.stack([work[row * COLUMNS:row * COLUMNS + m] for row in (W_R, W_G, W_B)], axis=1)
+        expected = np.array([illuminate(*positions[i], *normals[i], *colors[i], material, packed) for i in range(m)])
+        assert np.array_equal(got.view(np.int64), expected.view(np.int64)), (m, np.abs(got - expected).max())
+
+
+@pytest.mark.parametrize("flip", [False, True])
+@pytest.mark.parametrize("clamp", [False, True])
+def test_illuminate_points_gives_illuminate_bits(flip, clamp):
+    scene = _scene(_LIGHT_SETS["mixed"])
+    material, lights = pack_lighting(scene, np.array([0.0, 0.0, 5.0]))
+    rng = np.random.default_rng(5)
+    k = 1000   # several columns' worth, and a part of its own on two threads
+    positions, normals, colors = _random_points(rng, k)
+    only = (rng.uniform(size=k) < 0.7).astype(np.uint8)
+    for point_colors in (colors, material_color(material)):
+        out = np.full((k, 3), -7.0)
+        illuminate_points(positions, normals, point_colors, flip, material, lights, clamp, only, out)
+        sign = -1.0 if flip else 1.0
+        for i in range(k):
+            if not only[i]:
+                assert (out[i] == -7.0).all()   # left as it was
+                continue
+            c = point_colors[i if point_colors.shape[0] > 1 else 0]
+            expected = np.array(illuminate(*positions[i], *(sign * normals[i]), *c, material, lights))
+            if clamp:
+                expected = np.minimum(np.maximum(expected, 0.0), 1.0)
+            assert np.array_equal(out[i], expected), i

@@ -1,4 +1,4 @@
-"""The illumination model of SPEC.md, one function for every mode.
+"""The illumination model of SPEC.md, the same for every mode.
 
     I = ka * ambient * color
       + sum over lights of  light.color * att * ( kd * max(N.L, 0) * color  +  ks * specular )
@@ -8,8 +8,10 @@ R = 2 (N.L) N - L, or Blinn-Phong max(N.H, 0)^n with H = normalize(L + V). A lig
 N.L <= 0. All vectors are world space; N must be unit length and point to the side being lit (the
 caller flips it for a visible back face).
 
-`illuminate` is called per face (flat), per vertex (Gouraud) and per pixel (Phong), with the surface
-colour at that point (the material colour, or the mesh's vertex colours). Its scene-wide
+`illuminate` is the model for one point, as SPEC states it. The kernels light many points at once
+with `illuminate_columns`, the same operations in SIMD loops (the same bits: tests/test_lighting.py
+compares them), per face (flat), per vertex (Gouraud) and per pixel (Phong), with the surface
+colour at that point (the material colour, or the mesh's vertex colours). Their scene-wide
 inputs are packed once per frame by `pack_lighting` into two float64 arrays so that kernels never
 see Python objects.
 """
@@ -167,6 +169,141 @@ def illuminate(px, py, pz, nx, ny, nz, cr, cg, cb, material, lights):
     return r, g, b
 
 
+# illuminate_columns lights up to COLUMNS points at a time, held column-wise: row k of its work
+# array is work[k * COLUMNS : (k + 1) * COLUMNS], one value per point. Each step of the model is
+# then a loop over the points with unit stride, which LLVM turns into SIMD (4 points per
+# instruction with AVX2): a pixel's lighting is a chain of square roots and divisions too long for
+# the processor to overlap many pixels of the scalar illuminate(). Rows of 1 KB keep the work
+# array (19 KB) in the L1 cache.
+COLUMNS = 128
+W_NX, W_NY, W_NZ = 0, 1, 2     # in: unit normal, world space, towards the side lit
+W_PX, W_PY, W_PZ = 3, 4, 5     # in: world position
+W_CR, W_CG, W_CB = 6, 7, 8     # in: surface colour
+W_R, W_G, W_B = 9, 10, 11      # out: intensity, unclamped
+W_VX, W_VY, W_VZ = 12, 13, 14  # V (unit, towards the eye)
+W_ATT = 15                     # one light's colour factor (attenuation)
+W_NDL = 16                     # one light's N.L, or -1 where it adds nothing
+W_BASE = 17                    # max(cos, 0), then its squares
+W_SPEC = 18                    # ks * specular
+W_ROWS = 19
+
+
+@njit(cache=True, _nrt=False)
+def illuminate_columns(work, m, material, lights):
+    """illuminate() of points 0..m-1 (m <= COLUMNS) of `work` (W_ROWS * COLUMNS,) float64, held
+    column-wise (see COLUMNS): reads rows W_N*, W_P*, W_C*, writes W_R, W_G, W_B and overwrites the
+    other rows.
+
+    The same operations in the same order as illuminate(), so the same bits; its branches become
+    selects, and what illuminate() computes lazily (V) is computed for every point when ks != 0.
+    """
+    kd = material[M_KD]
+    ks = material[M_KS]
+    shininess = material[M_SHININESS]
+    power_steps = material[M_POWER_STEPS]
+    blinn = material[M_BLINN] != 0.0
+    ex, ey, ez = material[M_EYE], material[M_EYE + 1], material[M_EYE + 2]
+    ar, ag, ab = material[M_AMBIENT], material[M_AMBIENT + 1], material[M_AMBIENT + 2]
+    n = COLUMNS
+    for j in range(m):
+        work[W_R * n + j] = ar * work[W_CR * n + j]
+        work[W_G * n + j] = ag * work[W_CG * n + j]
+        work[W_B * n + j] = ab * work[W_CB * n + j]
+    if ks != 0.0:
+        for j in range(m):
+            vx = ex - work[W_PX * n + j]
+            vy = ey - work[W_PY * n + j]
+            vz = ez - work[W_PZ * n + j]
+            vlen = math.sqrt(vx * vx + vy * vy + vz * vz)
+            if vlen > 0.0:
+                vx /= vlen
+                vy /= vlen
+                vz /= vlen
+            work[W_VX * n + j] = vx
+            work[W_VY * n + j] = vy
+            work[W_VZ * n + j] = vz
+    for k in range(lights.shape[0]):
+        point = lights[k, L_POINT] != 0.0
+        qx, qy, qz = lights[k, L_VEC], lights[k, L_VEC + 1], lights[k, L_VEC + 2]
+        kc, kl, kq = lights[k, L_ATTEN], lights[k, L_ATTEN + 1], lights[k, L_ATTEN + 2]
+        for j in range(m):
+            if point:
+                lx = qx - work[W_PX * n + j]
+                ly = qy - work[W_PY * n + j]
+                lz = qz - work[W_PZ * n + j]
+                dist = math.sqrt(lx * lx + ly * ly + lz * lz)
+                lx /= dist
+                ly /= dist
+                lz /= dist
+                att = min(1.0 / (kc + kl * dist + kq * dist * dist), MAX_ATTENUATION)
+                lit = dist > 0.0  # else the light sits on the surface: no contribution
+            else:
+                lx, ly, lz = qx, qy, qz
+                att = 1.0
+                lit = True
+            nx = work[W_NX * n + j]
+            ny = work[W_NY * n + j]
+            nz = work[W_NZ * n + j]
+            n_dot_l = nx * lx + ny * ly + nz * lz
+            work[W_ATT * n + j] = att
+            work[W_NDL * n + j] = n_dot_l if lit else -1.0
+            if ks != 0.0:
+                if blinn:
+                    hx = lx + work[W_VX * n + j]
+                    hy = ly + work[W_VY * n + j]
+                    hz = lz + work[W_VZ * n + j]
+                    hlen = math.sqrt(hx * hx + hy * hy + hz * hz)
+                    cos_spec = (nx * hx + ny * hy + nz * hz) / hlen if hlen > 0.0 else 0.0
+                else:
+                    two_ndl = 2.0 * n_dot_l
+                    cos_spec = ((two_ndl * nx - lx) * work[W_VX * n + j] + (two_ndl * ny - ly) * work[W_VY * n + j]
+                                + (two_ndl * nz - lz) * work[W_VZ * n + j])
+                work[W_BASE * n + j] = max(cos_spec, 0.0)
+        # W_SPEC = ks * _power(W_BASE, shininess, power_steps), 0 where ks = 0. The repeated squaring
+        # runs step by step over all the points (the steps are the same for every point), so each step
+        # is a SIMD loop, with _power's multiplies in its order (1 * x is left out: it is x). Written
+        # here, not in a function: called per light, a function of these loops took 20% of the stage.
+        if ks == 0.0:
+            for j in range(m):
+                work[W_SPEC * n + j] = 0.0
+        elif power_steps == 0.0:
+            for j in range(m):
+                work[W_SPEC * n + j] = ks * math.pow(work[W_BASE * n + j], shininess)
+        else:
+            steps = int(power_steps)
+            first = True
+            while steps > 0:
+                if steps & 1:
+                    if first:
+                        for j in range(m):
+                            work[W_SPEC * n + j] = work[W_BASE * n + j]
+                        first = False
+                    else:
+                        for j in range(m):
+                            work[W_SPEC * n + j] *= work[W_BASE * n + j]
+                steps >>= 1
+                if steps > 0:  # the last square would go unused
+                    for j in range(m):
+                        work[W_BASE * n + j] *= work[W_BASE * n + j]
+            for j in range(m):
+                work[W_SPEC * n + j] = ks * work[W_SPEC * n + j]
+        lr, lg, lb = lights[k, L_COLOR], lights[k, L_COLOR + 1], lights[k, L_COLOR + 2]
+        for j in range(m):
+            n_dot_l = work[W_NDL * n + j]
+            att = work[W_ATT * n + j]
+            spec = work[W_SPEC * n + j]
+            r = work[W_R * n + j]
+            g = work[W_G * n + j]
+            b = work[W_B * n + j]
+            if n_dot_l > 0.0:  # SPEC: no diffuse and no specular where N.L <= 0
+                r += lr * att * (kd * n_dot_l * work[W_CR * n + j] + spec)
+                g += lg * att * (kd * n_dot_l * work[W_CG * n + j] + spec)
+                b += lb * att * (kd * n_dot_l * work[W_CB * n + j] + spec)
+            work[W_R * n + j] = r
+            work[W_G * n + j] = g
+            work[W_B * n + j] = b
+
+
 # Points lit per part at least (polyshade.workers.parts_for): about 0.1 ms of work.
 MIN_POINTS_PER_PART = 4096
 
@@ -175,7 +312,8 @@ EVERY_POINT = np.zeros(0, np.uint8)
 
 
 def illuminate_points(positions, normals, colors, flip, material, lights, clamp, only, out):
-    """Light many points: out[i] = illuminate(positions[i], normals[i] * (-1 if flip else 1), colors[i]).
+    """Light many points: out[i] = illuminate(positions[i], normals[i] * (-1 if flip else 1), colors[i]),
+    the same bits, through illuminate_columns.
 
     positions, normals: (k, 3) float64 world space, normals unit length. colors: (k, 3) surface
     colour per point, or (1, 3): the same colour for every point. flip: light the other side
@@ -183,28 +321,57 @@ def illuminate_points(positions, normals, colors, flip, material, lights, clamp,
     intensities, SPEC). only: (k,) uint8, light just the points where it is nonzero (out is left
     as it was elsewhere), or EVERY_POINT. out: (k, 3) float64, written.
     """
-    run_parts(illuminate_points_part, parts_for(positions.shape[0], MIN_POINTS_PER_PART), positions, normals, colors,
-              flip, material, lights, clamp, only, out)
+    n_parts = parts_for(positions.shape[0], MIN_POINTS_PER_PART)
+    work = np.empty((n_parts, W_ROWS * COLUMNS))
+    picked = np.empty((n_parts, COLUMNS), np.int64)
+    run_parts(illuminate_points_part, n_parts, positions, normals, colors, flip, material, lights, clamp, only, out,
+              work, picked)
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def illuminate_points_part(part, n_parts, positions, normals, colors, flip, material, lights, clamp, only, out):
-    """illuminate_points() for points [part * k // n_parts, (part + 1) * k // n_parts)."""
+def illuminate_points_part(part, n_parts, positions, normals, colors, flip, material, lights, clamp, only, out, work,
+                           picked):
+    """illuminate_points() for points [part * k // n_parts, (part + 1) * k // n_parts), COLUMNS at a
+    time. work: (n_parts, W_ROWS * COLUMNS) float64, picked: (n_parts, COLUMNS) int64: each part's
+    rows, overwritten."""
     sign = -1.0 if flip else 1.0
     color_step = 1 if colors.shape[0] > 1 else 0  # 0: one colour row shared by every point
     every = only.shape[0] == 0
     k = positions.shape[0]
-    for i in range(part * k // n_parts, (part + 1) * k // n_parts):
-        if not every and only[i] == 0:
-            continue
-        c = i * color_step
-        r, g, b = illuminate(positions[i, 0], positions[i, 1], positions[i, 2],
-                             sign * normals[i, 0], sign * normals[i, 1], sign * normals[i, 2],
-                             colors[c, 0], colors[c, 1], colors[c, 2], material, lights)
-        if clamp:
-            r = min(max(r, 0.0), 1.0)
-            g = min(max(g, 0.0), 1.0)
-            b = min(max(b, 0.0), 1.0)
-        out[i, 0] = r
-        out[i, 1] = g
-        out[i, 2] = b
+    own = work[part]
+    chosen = picked[part]
+    n = COLUMNS
+    end = (part + 1) * k // n_parts
+    i = part * k // n_parts
+    while i < end:
+        m = 0
+        while i < end and m < n:
+            if every or only[i] != 0:
+                chosen[m] = i
+                m += 1
+            i += 1
+        for j in range(m):
+            p = chosen[j]
+            c = p * color_step
+            own[W_NX * n + j] = sign * normals[p, 0]
+            own[W_NY * n + j] = sign * normals[p, 1]
+            own[W_NZ * n + j] = sign * normals[p, 2]
+            own[W_PX * n + j] = positions[p, 0]
+            own[W_PY * n + j] = positions[p, 1]
+            own[W_PZ * n + j] = positions[p, 2]
+            own[W_CR * n + j] = colors[c, 0]
+            own[W_CG * n + j] = colors[c, 1]
+            own[W_CB * n + j] = colors[c, 2]
+        illuminate_columns(own, m, material, lights)
+        for j in range(m):
+            p = chosen[j]
+            r = own[W_R * n + j]
+            g = own[W_G * n + j]
+            b = own[W_B * n + j]
+            if clamp:
+                r = min(max(r, 0.0), 1.0)
+                g = min(max(g, 0.0), 1.0)
+                b = min(max(b, 0.0), 1.0)
+            out[p, 0] = r
+            out[p, 1] = g
+            out[p, 2] = b
