@@ -14,8 +14,9 @@ from . import workers
 from .camera import view_projection
 from .errors import MeshError, SceneError
 from .image import quantize, to_output
+from .kernels import bands
+from .kernels.bands import rasterize
 from .kernels import clip as clip_kernels
-from .kernels.edgewalk import rasterize
 from .kernels.lines import draw_wireframe
 from .kernels.lighting import EVERY_POINT, illuminate_points, material_color, pack_lighting
 from .kernels import shade as shade_kernels
@@ -29,7 +30,9 @@ class Frame:
 
     intensity: (H, W, 3) float64 linear RGB, unclamped, background where not covered.
     coverage: (H, W) bool. depth: (H, W) float64 z_ndc of the visible surface (inf where not covered).
-    camera: the resolved camera (auto-framing made explicit). stats: counts and per-stage seconds.
+    camera: the resolved camera (auto-framing made explicit). stats: counts and per-stage seconds
+    (for Phong the "raster" stage includes the lighting: kernels/bands.py draws and lights each band
+    in turn, and "shade" is what follows).
     normal: (H, W, 3) float64 unit world-space normal of the visible surface, as the mode shades it
     (flat: the face normal; else the interpolated vertex normal), flipped on visible back faces,
     zeros where not covered; only when render_frame was asked for aovs=("normal",).
@@ -139,11 +142,11 @@ _scratch = threading.local()
 
 
 def _scratch_buffers(height, width, n_channels):
-    """(tri_id (H, W) int32, gbuf (H, W, C) float64), reused while the size stays the same."""
+    """(tri_id (H, W) int32, gbuf (H, C, W) float64), reused while the size stays the same."""
     key = (height, width, n_channels)
     if getattr(_scratch, "key", None) != key:
         _scratch.key = key
-        _scratch.buffers = (np.empty((height, width), np.int32), np.empty((height, width, n_channels)))
+        _scratch.buffers = (np.empty((height, width), np.int32), np.empty((height, n_channels, width)))
     return _scratch.buffers
 
 
@@ -340,48 +343,57 @@ def _render(mesh, scene, aovs, quantized):
     # Raster work: pixels the drawn faces cover (the classifier's area sum) and their set-up,
     # roughly 20 pixels' worth each; below two parts' minimum, one band (workers.parts_for).
     raster_work = float(chunk_extent[:, clip_kernels.EXTENT_AREA].sum()) + RASTER_SETUP_PIXELS * n_draw
-    n_bands = min(height, max(workers.parts_for(int(raster_work), MIN_RASTER_WORK_PER_BAND),
-                              _cache_bands(depth_complexity, width, height, n_channels, n_draw, raster_work)))
+    n_parts = min(height, workers.parts_for(int(raster_work), MIN_RASTER_WORK_PER_BAND))
+    # Phong: bands of rows drawn and lit in turn, each band's G-buffer in the cache (kernels/bands.py).
+    banded = mode == "phong"
+    if banded:
+        n_bands = max(n_parts, -(-height // bands.rows_per_band(width, n_channels)))
+    else:
+        n_bands = max(n_parts, _cache_bands(depth_complexity, width, height, n_channels, n_draw, raster_work))
+    n_bands = min(height, n_bands)
     # Gouraud into the 8-bit framebuffer: the interpolated channels are the finished colour, so the
     # edge walker writes the pixels itself and no G-buffer is needed (nor a shade stage).
     direct = quantized and mode == "gouraud" and layout.copy_from == 0 and n_channels == 3
     depth = np.empty((height, width))
-    tri_id, gbuf = _scratch_buffers(height, width, 0 if direct else n_channels)
+    tri_id, gbuf = _scratch_buffers(height, width, 0 if direct or banded else n_channels)
     counters = np.zeros((n_bands, 2), np.int64)
     if quantized:
         intensity, image = np.empty((1, 1, 3)), np.empty((height, width, 3), np.uint8)
     else:
         intensity, image = np.empty((height, width, 3)), np.empty((1, 1, 3), np.uint8)
     background = np.asarray(scene.background, dtype=np.float64)
-    rasterize(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels,
-              extra_channels_back, draw_tris, draw_facing, draw_rows, scene.perspective_correct, visibility_pass,
-              n_bands, depth, tri_id, gbuf, counters, image if direct else None, background)
+    normal = np.empty((height, width, 3)) if "normal" in aovs else None
+    if banded:
+        # The raster stage's time then includes the lighting (the shade stage's work for Phong).
+        bands.draw_phong(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels,
+                         extra_channels_back, draw_tris, draw_face, draw_facing, draw_rows, scene.perspective_correct,
+                         visibility_pass, n_bands, n_parts, depth, tri_id, counters, layout.normal, layout.position,
+                         layout.color, material_color(material), shading.face_normals, material, lights, background,
+                         quantized, intensity, image, normal)
+    else:
+        rasterize(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels,
+                  extra_channels_back, draw_tris, draw_facing, draw_rows, scene.perspective_correct, visibility_pass,
+                  n_bands, depth, tri_id, gbuf, counters, image if direct else None, background, n_parts)
     timer.lap("raster")
 
-    # 5. shade stage: every pixel written once.
+    # 5. shade stage: every pixel written once (already, by the raster stage, for Phong and direct Gouraud).
     coverage = tri_id >= 0
-    if mode == "flat":
-        how = shade_kernels.RESOLVE_TABLE
-        colors = _flat_colors(shading, surface_colors, draw_face, draw_facing, material, lights)
-    elif mode == "phong":
-        how, colors = shade_kernels.RESOLVE_PHONG, material_color(material)
-    elif layout.color >= 0 or mode == "gouraud":
-        how, colors = shade_kernels.RESOLVE_COPY, material_color(material)
-    else:
-        how, colors = shade_kernels.RESOLVE_CONSTANT, material_color(material)
-    if not direct:
-        shade_kernels.resolve(how, tri_id, gbuf, layout.copy_from, layout.normal, layout.position, layout.color,
-                              colors, draw_face, draw_facing, shading.face_normals, material, lights, background,
-                              quantized, intensity, image)
+    if not (direct or banded):
+        if mode == "flat":
+            how = shade_kernels.RESOLVE_TABLE
+            colors = _flat_colors(shading, surface_colors, draw_face, draw_facing, material, lights)
+        elif layout.color >= 0 or mode == "gouraud":
+            how, colors = shade_kernels.RESOLVE_COPY, material_color(material)
+        else:
+            how, colors = shade_kernels.RESOLVE_CONSTANT, material_color(material)
+        shade_kernels.resolve(how, tri_id, gbuf, layout.copy_from, colors, background, quantized, intensity, image)
     if scene.wireframe:
         color = np.asarray(scene.wireframe_color, dtype=np.float64)
         if quantized:
             draw_wireframe(screen, extra_screen, draw_tris, depth, quantize(color), float(scene.wireframe_width), image)
         else:
             draw_wireframe(screen, extra_screen, draw_tris, depth, color, float(scene.wireframe_width), intensity)
-    normal = None
-    if "normal" in aovs:
-        normal = np.empty((height, width, 3))
+    if normal is not None and not banded:
         shade_kernels.surface_normals(tri_id, gbuf, layout.normal, draw_face, draw_facing, shading.face_normals,
                                       normal)
     timer.lap("shade")
@@ -405,6 +417,7 @@ def _render(mesh, scene, aovs, quantized):
         "visibility_pass": bool(visibility_pass),
         "threads": workers.current_threads(),
         "raster_bands": int(n_bands),
+        "raster_parts": int(min(n_parts, n_bands)),
         "seconds": timer.seconds,
     }
     if quantized:

@@ -2,7 +2,8 @@
 checked against (an exact integer edge-function coverage test and exact barycentric evaluation)."""
 import numpy as np
 
-from polyshade.kernels.edgewalk import HALF, SUBPIXEL, rasterize
+from polyshade.kernels.bands import rasterize
+from polyshade.kernels.edgewalk import HALF, SUBPIXEL
 
 
 def snap_np(coords):
@@ -12,7 +13,8 @@ def snap_np(coords):
 
 def raster(xy, tris, width, height, z=None, inv_w=None, channels=None, perspective=True, n_bands=1,
            facing=None, channels_back=None, visibility_pass=False):
-    """Rasterize screen-space triangles. xy: (k, 2) pixels; tris: (T, 3). Returns (depth, tri_id, gbuf, counters)."""
+    """Rasterize screen-space triangles. xy: (k, 2) pixels; tris: (T, 3). Returns (depth, tri_id, gbuf,
+    counters), gbuf as an (H, W, C) view of the edge walker's planar (H, C, W) buffer."""
     xy = np.asarray(xy, dtype=np.float64)
     k = xy.shape[0]
     screen = np.zeros((k, 4))
@@ -27,7 +29,7 @@ def raster(xy, tris, width, height, z=None, inv_w=None, channels=None, perspecti
     facing = np.ones(tris.shape[0], np.int8) if facing is None else np.asarray(facing, np.int8)
     depth = np.full((height, width), np.inf)
     tri_id = np.full((height, width), -1, np.int32)
-    gbuf = np.zeros((height, width, n_channels))
+    gbuf = np.zeros((height, n_channels, width))
     counters = np.zeros((n_bands, 2), np.int64)
     fixed = snap_np(xy)
     # Each triangle's row range as the classifier gives it: rows whose centre lies in [min y, max y],
@@ -38,7 +40,7 @@ def raster(xy, tris, width, height, z=None, inv_w=None, channels=None, perspecti
     rasterize(screen, fixed, np.zeros((0, 4)), np.zeros((0, 2), np.int64), channels, channels_back,
               np.zeros((0, n_channels)), np.zeros((0, n_channels)), tris, facing, draw_rows, perspective,
               visibility_pass, n_bands, depth, tri_id, gbuf, counters)
-    return depth, tri_id, gbuf, counters
+    return depth, tri_id, gbuf.transpose(0, 2, 1), counters
 
 
 def brute_force_coverage(xy, width, height):

@@ -70,7 +70,7 @@ def test_a_cached_kernel_loads_without_a_refresh_and_a_miss_still_compiles(tmp_p
 
 @pytest.mark.skipif(os.environ.get("NUMBA_DISABLE_JIT") == "1", reason="needs the JIT")
 def test_the_kernels_use_the_light_load():
-    for kernel in (edgewalk.rasterize_band, normals.face_normals):
+    for kernel in (edgewalk.raster_rows, normals.face_normals):
         assert isinstance(kernel._cache.load_overload, functools.partial)
         assert kernel._cache.load_overload.func is jit._load_without_refresh
 

@@ -47,7 +47,7 @@ def test_thread_count_does_not_change_a_bit(sphere, mode, every_part_split):
     scene = _scene(mode, size=(160, 120), cull="none")
     one = render_frame(sphere, scene, threads=1)
     two = render_frame(sphere, scene, threads=2)
-    assert two.stats["raster_bands"] == 2
+    assert two.stats["raster_parts"] == 2
     assert np.array_equal(one.intensity, two.intensity)
     assert np.array_equal(one.depth, two.depth)
     again = render_frame(sphere, scene)

@@ -19,7 +19,7 @@ def test_bit_identical_across_runs_and_threads(name, mode, keys, every_part_spli
     m = MESHES[name]
     runs = [frame(m, mode, (61, 47), threads=t, **keys) for t in (2, 2, 1, 2)]
     assert runs[0].coverage.any()
-    assert runs[0].stats["raster_bands"] == 2 and runs[2].stats["raster_bands"] == 1
+    assert runs[0].stats["raster_parts"] == 2 and runs[2].stats["raster_parts"] == 1
     for other in runs[1:]:
         assert np.array_equal(runs[0].intensity, other.intensity)
         assert np.array_equal(runs[0].coverage, other.coverage)

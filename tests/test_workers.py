@@ -114,7 +114,7 @@ def test_small_frames_run_in_one_part_and_large_ones_use_every_thread():
     sphere = Mesh.from_arrays(*icosphere(1))
     small = render_frame(sphere, load_scene({"width": 64, "height": 48, "camera": {"eye": [0, 0, 3]}}), threads=2)
     large = render_frame(sphere, load_scene({"width": 1024, "height": 768, "camera": {"eye": [0, 0, 3]}}), threads=2)
-    assert small.stats["raster_bands"] == 1 and large.stats["raster_bands"] == 2
+    assert small.stats["raster_parts"] == 1 and large.stats["raster_parts"] == 2
     assert np.array_equal(large.coverage, render_frame(
         sphere, load_scene({"width": 1024, "height": 768, "camera": {"eye": [0, 0, 3]}}), threads=1).coverage)
 

@@ -5,8 +5,8 @@ never raise for user errors (the Python layer validates first). Each is compiled
 ``cache=True`` so a second process loads it from the on-disk cache.
 
 Numba invalidates a cached kernel only when its own source file changes, not when a function it
-inlines from another file does (shade.resolve_band inlines lighting.illuminate): after an edit of
-lighting.py the cached resolve would keep the old lighting. So on import the sources of this package
+inlines from another file does (shade.phong_rows inlines lighting.illuminate_columns): after an edit
+of lighting.py the cached Phong shade would keep the old lighting. So on import the sources of this package
 are hashed together, and when the hash differs from the one the cache was built with, the cache
 files are dropped and rebuilt on first use.
 """
@@ -51,6 +51,6 @@ def cache_is_warm():
     kernels rather than compile them). A guess for messages only; False when it cannot tell."""
     cache = os.environ.get("NUMBA_CACHE_DIR") or os.path.join(_HERE, "__pycache__")
     for _root, _dirs, files in os.walk(cache):
-        if any(name.startswith("edgewalk.rasterize_band") and name.endswith(".nbi") for name in files):
+        if any(name.startswith("edgewalk.raster_rows") and name.endswith(".nbi") for name in files):
             return True
     return False

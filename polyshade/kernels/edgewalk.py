@@ -24,15 +24,15 @@ How a triangle is walked (the classic iterative method, made exact where exactne
 - Depth test: strict less-than (a sample at equal depth keeps the triangle drawn first), and
   samples beyond the far plane (z_ndc > 1) are not drawn.
 
-Rows are split into bands (one per thread, or more, cache-sized, under overdraw: the pipeline
-decides); each band is drawn by one thread, which walks the whole draw list in order, skips the
-triangles whose rows (draw_rows) miss the band and draws only its own rows. The depth buffer
-never races and the image is bit-identical for any number of threads or bands.
+Rows are split into bands (one per thread, or more: cache-sized under overdraw and for Phong;
+kernels/bands.py runs them); raster_rows draws one band: it walks the draw list in order (or the
+band's binned part of it), skips the triangles whose rows (draw_rows) miss the band and draws only
+its own rows. The depth buffer never races and the image is bit-identical for any number of
+threads or bands.
 """
 import numpy as np
 from .jit import njit
 
-from ..workers import run_parts
 from .shade import quantize_value
 
 SUBPIXEL = 256           # fixed-point units per pixel
@@ -78,45 +78,22 @@ def _edge_start(xa, ya, xb, yb, row):
     return q, r, q_step, r_step, d
 
 
-def rasterize(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels, extra_channels_back,
-              draw_tris, draw_facing, draw_rows, perspective, visibility_pass, n_bands, depth, tri_id, gbuf, counters,
-              rgb_8bit=None, background=None):
-    """rasterize_band() for every band of n_bands, on the current threads (polyshade.workers).
-
-    rgb_8bit: None, or the (H, W, 3) uint8 framebuffer to write the three channels to directly
-    (see rasterize_band), with background (3,) for the pixels no triangle covers.
-    """
-    direct = rgb_8bit is not None
-    if not direct:
-        rgb_8bit, background = _NO_FRAMEBUFFER, _NO_BACKGROUND
-    # Each band's scratch rows, allocated here rather than by np.empty in the kernel: a kernel that
-    # calls np.empty carries a reference to numba.np.arrayobj's environment in its cache entry, and
-    # loading the entry then imports that module and its dependencies (36 ms of a warm 0.6 s
-    # process). Rows are padded to whole 64-byte lines so that two bands never share one.
-    n_channels = channels.shape[1]
-    channel_scratch = np.empty((n_bands, _SCRATCH_ROWS, -(-max(n_channels, 1) // 8) * 8))
-    span_scratch = np.empty((n_bands, depth.shape[1] + 8))
-    run_parts(rasterize_band, n_bands, screen, fixed, extra_screen, extra_fixed, channels, channels_back,
-              extra_channels, extra_channels_back, draw_tris, draw_facing, draw_rows, perspective, visibility_pass,
-              depth, tri_id, gbuf, counters, direct, background, rgb_8bit, channel_scratch, span_scratch)
-
-
-# channel_scratch rows of a band: the three corners' values, then the plane's value at the top
-# vertex, d/dx and d/dy; the two rows left over keep the next band's rows a cache line away.
-_SCRATCH_ROWS = 8
-
-
-# Placeholders for rasterize_band's framebuffer arguments when it writes the G-buffer.
-_NO_FRAMEBUFFER = np.zeros((1, 1, 3), np.uint8)
-_NO_BACKGROUND = np.zeros(3)
+# Rows of a part's `own` scratch (raster_rows): the three corners' values, then the plane's value
+# at the top vertex, d/dx and d/dy; the two rows left over keep the next part's rows a cache line away.
+SCRATCH_ROWS = 8
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def rasterize_band(band, n_bands, screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels,
-                   extra_channels_back, draw_tris, draw_facing, draw_rows, perspective, visibility_pass, depth, tri_id,
-                   gbuf, counters, direct_rgb, background, rgb_8bit, channel_scratch, span_scratch):
-    """Rasterize the draw list into rows [band * H // n_bands, (band + 1) * H // n_bands) of the depth
-    buffer, triangle-id buffer and channel buffer; polyshade.workers.run_parts runs the bands.
+def raster_rows(row_lo, row_hi, bin_tris, bin_lo, bin_hi, screen, fixed, extra_screen, extra_fixed, channels,
+                channels_back, extra_channels, extra_channels_back, draw_tris, draw_facing, draw_rows, perspective,
+                visibility_pass, depth, tri_id, gbuf, gbuf_row0, direct_rgb, background, rgb_8bit, own, span_w):
+    """Rasterize the draw list into rows [row_lo, row_hi) of the depth buffer, triangle-id buffer and
+    channel buffer. Returns (samples covered, samples that passed the depth test).
+
+    bin_tris[bin_lo:bin_hi]: int32 draw-list indices, in draw order, of the triangles to walk: those
+    that reach these rows (kernels/bands.py bins them), or all of them (0, 1, ..., T - 1; the walk
+    skips the triangles whose rows miss these). A list even then: choosing between the two inside
+    the loop cost the Gouraud raster 5-7% (ico7, 1080p); reading the list costs it 2-5%.
 
     screen: (k, 4) float64 [x_screen, y_screen, z_ndc, 1/w] of the mesh vertices, fixed: (k, 2) int64
     their snapped screen positions; extra_screen (e, 4), extra_fixed (e, 2): the same for the
@@ -134,30 +111,28 @@ def rasterize_band(band, n_bands, screen, fixed, extra_screen, extra_fixed, chan
     same bits either way.
     depth: (H, W) float64, set to +inf and then the depth of the visible surface; tri_id: (H, W)
     int32, set to -1 and then the draw-list index of the visible triangle (each band initialises
-    its own rows: no separate pass over the frame); gbuf: (H, W, C) float64, C = channels.shape[1], a
-    multiple of 3 (what the pipeline interpolates is 3-vectors; any C when direct_rgb, unused), gets the interpolated channels of the visible triangle
-    (untouched where tri_id is -1). counters: (n_bands, 2) int64: samples covered, samples that
-    passed the depth test, per band.
+    its own rows: no separate pass over the frame); gbuf: (H, C, W) float64, C = channels.shape[1], a
+    multiple of 3 (what the pipeline interpolates is 3-vectors; any C when direct_rgb, unused), gets
+    the interpolated channels of the visible triangle, one row of W values per channel (planar: the
+    shade stage reads a run of pixels at unit stride), untouched where tri_id is -1. Row r of the
+    frame is gbuf[r - gbuf_row0]: gbuf may hold just these rows (gbuf_row0 = row_lo).
     direct_rgb: the three channels are the finished linear RGB (Gouraud), and go straight into
     rgb_8bit (H, W, 3) uint8 as SPEC's 8-bit values, the background (3,) where no triangle covers
     a pixel; gbuf is then unused. This skips the G-buffer's 24 bytes a pixel written here and read
     back by the shade stage, which for Gouraud only copied them (the same values, the same bits).
-    channel_scratch: (n_bands, 8, >= max(C, 1)) float64 and span_scratch (n_bands, >= W) float64:
-    working rows of each band, overwritten (see rasterize).
+    own: (SCRATCH_ROWS, >= max(C, 1)) float64 and span_w (>= W,) float64: working rows, overwritten.
 
     Each span is walked once for depth (and 1/w), then once per group of three channels over the
     pixels it won: every interpolated quantity then lives in a register, where one loop over all
     channels kept them in memory and reloaded them after every store. A triangle's rows are one
     loop, written out here rather than in a function called per triangle (the call, with its 30
-    arguments, cost as much as the pixels of a small triangle). Counts are kept per band in locals
-    and stored once, because neighbouring bands' counters share a cache line.
+    arguments, cost as much as the pixels of a small triangle). Counts are kept in locals and
+    returned.
     """
-    height, width = depth.shape
+    width = depth.shape[1]
     n_channels = channels.shape[1]
     n_mesh = screen.shape[0]
     use_w = perspective and n_channels > 0
-    row_lo = band * height // n_bands
-    row_hi = (band + 1) * height // n_bands
     bg0 = quantize_value(background[0])
     bg1 = quantize_value(background[1])
     bg2 = quantize_value(background[2])
@@ -169,18 +144,17 @@ def rasterize_band(band, n_bands, screen, fixed, extra_screen, extra_fixed, chan
                 rgb_8bit[row, i, 0] = bg0
                 rgb_8bit[row, i, 1] = bg1
                 rgb_8bit[row, i, 2] = bg2
-    own = channel_scratch[band]
     vals = own[0:3]
     q0 = own[3]
     dqdx = own[4]
     dqdy = own[5]
-    span_w = span_scratch[band]
     band_covered = 0
     band_written = 0
     n_sweeps = 2 if visibility_pass and n_channels else 1
     for k in range(n_sweeps):
         sweep = SWEEP_ALL if n_sweeps == 1 else (SWEEP_DEPTH if k == 0 else SWEEP_CHANNELS)
-        for t in range(draw_tris.shape[0]):
+        for k_walk in range(bin_lo, bin_hi):
+            t = bin_tris[k_walk]
             if draw_rows[t, 0] >= row_hi or draw_rows[t, 1] <= row_lo:
                 continue
             # The corners sorted by y (a tiny fixed network; ties keep their order), as scalars:
@@ -355,9 +329,9 @@ def rasterize_band(band, n_bands, screen, fixed, extra_screen, extra_fixed, chan
                                         rgb_8bit[row, i, 1] = quantize_value(c1 * w)
                                         rgb_8bit[row, i, 2] = quantize_value(c2 * w)
                                     else:
-                                        gbuf[row, i, first] = c0 * w
-                                        gbuf[row, i, first + 1] = c1 * w
-                                        gbuf[row, i, first + 2] = c2 * w
+                                        gbuf[row - gbuf_row0, first, i] = c0 * w
+                                        gbuf[row - gbuf_row0, first + 1, i] = c1 * w
+                                        gbuf[row - gbuf_row0, first + 2, i] = c2 * w
                                 c0 += d0
                                 c1 += d1
                                 c2 += d2
@@ -372,5 +346,4 @@ def rasterize_band(band, n_bands, screen, fixed, extra_screen, extra_fixed, chan
                 if sr < 0:
                     sr += sd
                     sq += 1
-    counters[band, 0] = band_covered
-    counters[band, 1] = band_written
+    return band_covered, band_written

@@ -2,8 +2,9 @@
 
 Phong shading runs here, once per visible pixel (deferred): the edge walker has already written the
 interpolated normal and position of the nearest surface into the G-buffer, so hidden fragments are
-never lit. Flat and unlit modes only look up a colour per visible triangle, Gouraud copies the
-interpolated intensities. One pass writes every pixel of the frame exactly once.
+never lit (phong_rows, called for each band as soon as kernels/bands.py has drawn it). Flat and
+unlit modes only look up a colour per visible triangle, Gouraud copies the interpolated intensities
+(resolve). Every pixel of the frame is written exactly once.
 """
 import math
 
@@ -11,7 +12,8 @@ import numpy as np
 from .jit import njit
 
 from ..workers import parts_for, run_parts
-from .lighting import illuminate
+from .lighting import (COLUMNS, W_CB, W_CG, W_CR, W_NX, W_NY, W_NZ, W_PX, W_PY, W_PZ, W_R, W_G, W_B, W_ROWS,
+                       illuminate_columns)
 
 # An interpolated normal shorter than this cannot be normalised reliably (SPEC: fall back to the face normal).
 MIN_NORMAL_LENGTH = 1e-6
@@ -21,7 +23,6 @@ MIN_NORMAL_LENGTH = 1e-6
 RESOLVE_CONSTANT = 0   # none: the material colour
 RESOLVE_TABLE = 1      # flat: one colour per draw triangle
 RESOLVE_COPY = 2       # gouraud: the interpolated intensities in the G-buffer
-RESOLVE_PHONG = 3      # phong: the illumination model at the interpolated normal and position
 
 
 # _nrt=False: borrow the arrays without reference counting, which in a per-pixel call cost two
@@ -49,16 +50,25 @@ def quantize_value(value):
     return np.uint8(math.floor(value * 255.0 + 0.5))
 
 
-def resolve(how, tri_id, gbuf, copy_from, normal_at, position_at, color_at, colors, draw_face, draw_facing,
-            face_normals, material, lights, background, quantized, out, out_8bit):
-    """resolve_band() over the whole frame, a band of rows per current thread (polyshade.workers)."""
-    run_parts(resolve_band, _n_bands(tri_id, how == RESOLVE_PHONG), how, tri_id, gbuf, copy_from, normal_at,
-              position_at, color_at, colors, draw_face, draw_facing, face_normals, material, lights, background,
-              quantized, out, out_8bit)
+def resolve(how, tri_id, gbuf, copy_from, colors, background, quantized, out, out_8bit):
+    """Write every pixel's linear RGB intensity once, for every mode but Phong (phong_rows): the
+    background, or the visible surface's colour; a band of rows per current thread (polyshade.workers).
+
+    how: RESOLVE_* code. tri_id: (H, W) int32 draw-list index or -1. gbuf: (H, C, W) float64
+    channels of the visible surface, one row of W values per channel (planar, so that a run of
+    pixels reads each channel at unit stride); copy_from: the first of the three channels holding
+    the RGB to copy. colors: (T, 3) per draw triangle for RESOLVE_TABLE; row 0 is the material
+    colour otherwise. background: (3,).
+    quantized: write SPEC's 8-bit values to out_8bit (H, W, 3) uint8 (the finished framebuffer, no
+    float image at all); else linear intensities to out (H, W, 3) float64. The other array is unused.
+    """
+    run_parts(resolve_band, _n_bands(tri_id), how, tri_id, gbuf, copy_from, colors, background, quantized, out,
+              out_8bit)
 
 
 # Pixels per band at least (polyshade.workers.parts_for): copying a 512x512 frame (0.8 ms) was no
-# faster on two threads than on one; lighting every pixel (Phong) costs ten times as much.
+# faster on two threads than on one; renormalising every pixel's normal (the normal output) costs
+# several times as much a pixel.
 MIN_PIXELS_PER_BAND = 262144
 MIN_LIT_PIXELS_PER_BAND = 32768
 
@@ -68,60 +78,129 @@ def _n_bands(tri_id, lit=False):
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def resolve_band(band, n_bands, how, tri_id, gbuf, copy_from, normal_at, position_at, color_at, colors, draw_face,
-                 draw_facing, face_normals, material, lights, background, quantized, out, out_8bit):
-    """Write every pixel's linear RGB intensity once: background, or the visible surface's colour.
-
-    Rows [band * H // n_bands, (band + 1) * H // n_bands); polyshade.workers.run_parts runs the bands.
-
-    how: RESOLVE_* code. tri_id: (H, W) int32 draw-list index or -1. gbuf: (H, W, C) float64 channels
-    of the visible surface; copy_from / normal_at / position_at / color_at: where the RGB to copy,
-    the world-space normal (not unit), the world position and the surface colour sit in a pixel's
-    channels (-1: not there; Phong then uses the material colour).
-    colors: (T, 3) per draw triangle for RESOLVE_TABLE; row 0 is the material colour otherwise.
-    draw_face: (T,) source face of each draw triangle; draw_facing: (T,) +1 / -1, a visible back
-    face is lit with its normal flipped; face_normals: (m, 3) unit world space, the fallback of an
-    interpolated normal too short to normalise (SPEC). background: (3,).
-    quantized: write SPEC's 8-bit values to out_8bit (H, W, 3) uint8 (the finished framebuffer, no
-    float image at all); else linear intensities to out (H, W, 3) float64. The other array is unused.
-    """
+def resolve_band(band, n_bands, how, tri_id, gbuf, copy_from, colors, background, quantized, out, out_8bit):
+    """resolve() of every mode but Phong, rows [band * H // n_bands, (band + 1) * H // n_bands)
+    (polyshade.workers.run_parts runs the bands). Arguments as resolve()'s."""
     height, width = tri_id.shape
     for row in range(band * height // n_bands, (band + 1) * height // n_bands):
         for i in range(width):
             t = tri_id[row, i]
             if t < 0:
                 _store(quantized, out, out_8bit, row, i, background[0], background[1], background[2])
-            elif how == RESOLVE_PHONG:
-                nx, ny, nz = surface_normal(gbuf, row, i, normal_at, t, draw_face, draw_facing, face_normals)
-                if color_at >= 0:
-                    cr, cg, cb = gbuf[row, i, color_at], gbuf[row, i, color_at + 1], gbuf[row, i, color_at + 2]
-                else:
-                    cr, cg, cb = colors[0, 0], colors[0, 1], colors[0, 2]
-                r, g, b = illuminate(gbuf[row, i, position_at], gbuf[row, i, position_at + 1],
-                                     gbuf[row, i, position_at + 2], nx, ny, nz, cr, cg, cb, material, lights)
-                _store(quantized, out, out_8bit, row, i, r, g, b)
             elif how == RESOLVE_COPY:
-                _store(quantized, out, out_8bit, row, i, gbuf[row, i, copy_from], gbuf[row, i, copy_from + 1],
-                       gbuf[row, i, copy_from + 2])
+                _store(quantized, out, out_8bit, row, i, gbuf[row, copy_from, i], gbuf[row, copy_from + 1, i],
+                       gbuf[row, copy_from + 2, i])
             else:
                 k = t if how == RESOLVE_TABLE else 0
                 _store(quantized, out, out_8bit, row, i, colors[k, 0], colors[k, 1], colors[k, 2])
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def phong_rows(row_lo, row_hi, tri_id, gbuf, gbuf_row0, normal_at, position_at, color_at, colors, draw_face,
+               draw_facing, face_normals, material, lights, background, quantized, out, out_8bit, want_normal,
+               normal_out, own):
+    """The Phong shade of rows [row_lo, row_hi): background where tri_id is -1, else illuminate() at
+    the interpolated position with surface_normal() and the surface colour, lighting the pixels of
+    a row in runs of up to lighting.COLUMNS covered pixels at once (lighting.illuminate_columns:
+    SIMD loops, the same bits as illuminate()).
+
+    tri_id, colors, background, quantized, out, out_8bit: as resolve()'s. gbuf: (rows, C, W)
+    float64 planar channels, row r of the frame at gbuf[r - gbuf_row0] (gbuf may hold just these
+    rows); normal_at / position_at / color_at: the first of the three channels holding the
+    world-space normal (not unit), the world position and the surface colour (-1: not there; then
+    the face normal, and the material colour colors[0]). draw_face: (T,) source face of each draw
+    triangle; draw_facing: (T,) +1 / -1, a visible back face is lit with its normal flipped;
+    face_normals: (m, 3) unit world space, the fallback of an interpolated normal too short to
+    normalise (SPEC). material, lights: lighting.pack_lighting's. want_normal: also write the
+    normal output, normal_out (H, W, 3) float64 (as surface_normals_band does). own: (W_ROWS *
+    COLUMNS,) float64, overwritten.
+
+    The G-buffer's planar rows give every channel of a run at unit stride, so copying it into the
+    work rows and normalising the normals are SIMD loops too.
+    """
+    width = tri_id.shape[1]
+    n = COLUMNS
+    for row in range(row_lo, row_hi):
+        grow = row - gbuf_row0
+        i = 0
+        while i < width:
+            if tri_id[row, i] < 0:
+                _store(quantized, out, out_8bit, row, i, background[0], background[1], background[2])
+                if want_normal:
+                    normal_out[row, i, 0] = 0.0
+                    normal_out[row, i, 1] = 0.0
+                    normal_out[row, i, 2] = 0.0
+                i += 1
+                continue
+            start = i
+            while i < width and i - start < n and tri_id[row, i] >= 0:
+                i += 1
+            m = i - start
+            # surface_normal() of each pixel: the renormalised normal ...
+            for j in range(m):
+                if normal_at >= 0:
+                    nx = gbuf[grow, normal_at, start + j]
+                    ny = gbuf[grow, normal_at + 1, start + j]
+                    nz = gbuf[grow, normal_at + 2, start + j]
+                    length = math.sqrt(nx * nx + ny * ny + nz * nz)
+                else:
+                    nx = ny = nz = length = 0.0
+                own[W_NX * n + j] = nx / length
+                own[W_NY * n + j] = ny / length
+                own[W_NZ * n + j] = nz / length
+                own[W_R * n + j] = length  # (W_R is free until the lighting)
+            # ... the face normal where it is too short, flipped on a back face.
+            for j in range(m):
+                t = tri_id[row, start + j]
+                if own[W_R * n + j] < MIN_NORMAL_LENGTH:
+                    f = draw_face[t]
+                    own[W_NX * n + j] = face_normals[f, 0]
+                    own[W_NY * n + j] = face_normals[f, 1]
+                    own[W_NZ * n + j] = face_normals[f, 2]
+                if draw_facing[t] < 0:
+                    own[W_NX * n + j] = -own[W_NX * n + j]
+                    own[W_NY * n + j] = -own[W_NY * n + j]
+                    own[W_NZ * n + j] = -own[W_NZ * n + j]
+            if want_normal:
+                for j in range(m):
+                    normal_out[row, start + j, 0] = own[W_NX * n + j]
+                    normal_out[row, start + j, 1] = own[W_NY * n + j]
+                    normal_out[row, start + j, 2] = own[W_NZ * n + j]
+            for j in range(m):
+                own[W_PX * n + j] = gbuf[grow, position_at, start + j]
+                own[W_PY * n + j] = gbuf[grow, position_at + 1, start + j]
+                own[W_PZ * n + j] = gbuf[grow, position_at + 2, start + j]
+            if color_at >= 0:
+                for j in range(m):
+                    own[W_CR * n + j] = gbuf[grow, color_at, start + j]
+                    own[W_CG * n + j] = gbuf[grow, color_at + 1, start + j]
+                    own[W_CB * n + j] = gbuf[grow, color_at + 2, start + j]
+            else:
+                for j in range(m):
+                    own[W_CR * n + j] = colors[0, 0]
+                    own[W_CG * n + j] = colors[0, 1]
+                    own[W_CB * n + j] = colors[0, 2]
+            illuminate_columns(own, m, material, lights)
+            for j in range(m):
+                _store(quantized, out, out_8bit, row, start + j, own[W_R * n + j], own[W_G * n + j],
+                       own[W_B * n + j])
 
 
 # _nrt=False: borrow the arrays without reference counting, which in a per-pixel call cost two
 # atomic operations (docs/architecture.md, 'No array arguments in per-pixel or per-triangle calls').
 @njit(cache=True, _nrt=False)
 def surface_normal(gbuf, row, i, normal_at, t, draw_face, draw_facing, face_normals):
-    """Unit world-space normal of the surface seen at pixel (i, row), drawn by draw triangle t.
+    """Unit world-space normal of the surface seen at the pixel whose channels are gbuf[row, :, i],
+    drawn by draw triangle t.
 
-    The interpolated normal at gbuf[row, i, normal_at:+3], renormalised; the face normal where it is
+    The interpolated normal at gbuf[row, normal_at:+3, i], renormalised; the face normal where it is
     too short to normalise or not interpolated (normal_at < 0, flat shading); flipped on a back face.
     """
     length = 0.0
     if normal_at >= 0:
-        nx = gbuf[row, i, normal_at]
-        ny = gbuf[row, i, normal_at + 1]
-        nz = gbuf[row, i, normal_at + 2]
+        nx = gbuf[row, normal_at, i]
+        ny = gbuf[row, normal_at + 1, i]
+        nz = gbuf[row, normal_at + 2, i]
         length = math.sqrt(nx * nx + ny * ny + nz * nz)
     if length < MIN_NORMAL_LENGTH:
         f = draw_face[t]
@@ -148,6 +227,7 @@ def surface_normals_band(band, n_bands, tri_id, gbuf, normal_at, draw_face, draw
     """The normal output: out (H, W, 3) = surface_normal at every covered pixel, zeros elsewhere.
 
     Rows [band * H // n_bands, (band + 1) * H // n_bands); polyshade.workers.run_parts runs the bands.
+    (For Phong, phong_rows writes it as it lights each band.)
     """
     height, width = tri_id.shape
     for row in range(band * height // n_bands, (band + 1) * height // n_bands):

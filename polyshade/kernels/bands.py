@@ -1,0 +1,203 @@
+"""The raster stage in bands of rows, on the current threads; for Phong, each band lit as soon as it
+is drawn, while its G-buffer is in the cache.
+
+A band is drawn by one part (a thread's run, polyshade.workers), which draws its bands in turn:
+part p takes bands p, p + n_parts, ..., calling the edge walker (edgewalk.raster_rows) and, for
+Phong, the shade kernel (shade.phong_rows) once a band. Every band walks the triangles that reach
+its rows in draw order and writes only its own rows, so the depth buffer never races and the image
+is the same bits for any number of bands, parts or threads.
+
+Why Phong frames are drawn band by band: a 1080p Phong G-buffer is 100 MB (six float64 channels a
+pixel). Written by the raster stage for the whole frame and read back by the shade stage, it went
+through main memory twice, which on ico7 cost the raster stage 4-5 ms and the shade stage's reads
+3-7 ms on one thread (measured with the buffer out of the cache). Drawn and lit a band at a time,
+a band's G-buffer rows are written and read back in the cache, and one band-sized buffer per part
+serves the whole frame. The bands are then thin (BAND_BYTES of buffers each: 60 of them at 1080p),
+and walking the whole draw list once per band would cost more than the pixels, so the draw list
+is first binned: each band gets the list of the triangles that reach its rows (a counting sort,
+which keeps the draw order within a band).
+"""
+import threading
+
+import numpy as np
+from .jit import njit
+
+from ..workers import current_threads, run_parts
+from .edgewalk import SCRATCH_ROWS, raster_rows
+from .lighting import COLUMNS, W_ROWS
+from .shade import phong_rows
+
+# Bytes of a Phong band's depth, triangle-id and G-buffer rows (8 + 4 + 8 * channels a pixel) at
+# most, about one core's level-2 cache here. ico7 Phong at 1080p, one thread, min of 12 frames:
+# 48.1-52.0 ms a frame with these bands (18 rows), against 53.6 / 50.4 / 59.2 ms with bands of
+# 0.5 / 1 / 4 MB (the same order in an earlier sweep): thinner bands set up the triangles that
+# cross their edges more often, thicker ones no longer keep the G-buffer in the cache.
+BAND_BYTES = 2 * 1024 * 1024
+
+
+def rows_per_band(width, n_channels):
+    """Rows of a Phong band of BAND_BYTES (at least 1)."""
+    return max(1, BAND_BYTES // (width * (12 + 8 * n_channels)))
+
+
+@njit(cache=True, nogil=True)
+def bin_triangles(draw_rows, height, n_bands, bin_start, row_band, bin_tris):
+    """Bin the draw list by band: bin_tris[bin_start[b]:bin_start[b + 1]] = the draw-list indices of
+    the triangles whose rows [draw_rows[t, 0], draw_rows[t, 1]) reach band b, in draw order.
+
+    Called twice (one kernel to compile, not two): with bin_tris of length 0 it fills bin_start
+    ((n_bands + 1,) int64), whose last entry is then the length bin_tris needs; with that bin_tris
+    (int32) it fills bin_tris. row_band: (height,) int32, overwritten with each row's band (a
+    lookup: two divisions a triangle made binning ico8's 400,000 drawn faces 3 ms a pass).
+    """
+    counting = bin_tris.shape[0] == 0
+    for b in range(n_bands):
+        for row in range(b * height // n_bands, (b + 1) * height // n_bands):
+            row_band[row] = b
+    # Counting, bin_start[b + 1] counts band b's triangles (then summed into starts); filling,
+    # bin_start[b] is band b's cursor, which ends at band b's end (restored to the starts below).
+    if counting:
+        for b in range(n_bands + 1):
+            bin_start[b] = 0
+    for t in range(draw_rows.shape[0]):
+        first, end = draw_rows[t, 0], draw_rows[t, 1]
+        if first < end:
+            for b in range(row_band[first], row_band[end - 1] + 1):
+                if counting:
+                    bin_start[b + 1] += 1
+                else:
+                    bin_tris[bin_start[b]] = t
+                    bin_start[b] += 1
+    if counting:
+        for b in range(n_bands):
+            bin_start[b + 1] += bin_start[b]
+    else:
+        # Each band's cursor now sits at its end (the next band's start): shift them back.
+        for b in range(n_bands, 0, -1):
+            bin_start[b] = bin_start[b - 1]
+        bin_start[0] = 0
+
+
+def rasterize(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels, extra_channels_back,
+              draw_tris, draw_facing, draw_rows, perspective, visibility_pass, n_bands, depth, tri_id, gbuf, counters,
+              rgb_8bit=None, background=None, n_parts=None):
+    """The raster stage into a G-buffer of the whole frame: edgewalk.raster_rows for each of n_bands
+    bands, in n_parts parts (default: one per current thread, at most n_bands).
+
+    Arguments as edgewalk.raster_rows'; gbuf: (H, C, W) float64; counters: (n_bands, 2) int64,
+    each band's counts. rgb_8bit: None, or the (H, W, 3) uint8 framebuffer to write the three
+    channels to directly (raster_rows' direct_rgb), with background (3,) for the pixels no
+    triangle covers.
+    """
+    direct = rgb_8bit is not None
+    _draw(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels, extra_channels_back,
+          draw_tris, None, draw_facing, draw_rows, perspective, visibility_pass, n_bands, n_parts, depth, tri_id,
+          counters, gbuf[None], False, direct, rgb_8bit if direct else _NO_FRAMEBUFFER,
+          background if direct else _NO_BACKGROUND, None)
+
+
+def draw_phong(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels, extra_channels_back,
+               draw_tris, draw_face, draw_facing, draw_rows, perspective, visibility_pass, n_bands, n_parts, depth,
+               tri_id, counters, normal_at, position_at, color_at, colors, face_normals, material, lights,
+               background, quantized, out, out_8bit, normal_out):
+    """The raster and shade stages of a Phong frame: each of n_bands bands (see rows_per_band) is
+    drawn (edgewalk.raster_rows) into its part's band G-buffer and then lit from it
+    (shade.phong_rows), in n_parts parts on the current threads.
+
+    Arguments as rasterize's and shade.phong_rows'; normal_out: None, or (H, W, 3) float64 to get the
+    normal output (shade.surface_normals).
+    """
+    height, width = depth.shape
+    band_rows = -(-height // n_bands)
+    gbufs = _band_gbufs(min(n_parts, n_bands), band_rows, channels.shape[1], width)
+    lighting = (normal_at, position_at, color_at, colors, face_normals, material, lights, quantized, out, normal_out)
+    _draw(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels, extra_channels_back,
+          draw_tris, draw_face, draw_facing, draw_rows, perspective, visibility_pass, n_bands, n_parts, depth, tri_id,
+          counters, gbufs, True, False, out_8bit, background, lighting)
+
+
+def _draw(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels, extra_channels_back,
+          draw_tris, draw_face, draw_facing, draw_rows, perspective, visibility_pass, n_bands, n_parts, depth, tri_id,
+          counters, gbufs, banded, direct, image, background, lighting):
+    height, width = depth.shape
+    n_parts = min(n_bands, current_threads() if n_parts is None else n_parts)
+    if n_bands > n_parts:
+        bin_start, row_band = np.empty(n_bands + 1, np.int64), np.empty(height, np.int32)
+        bin_triangles(draw_rows, height, n_bands, bin_start, row_band, _NO_FACES)
+        bin_tris = np.empty(bin_start[n_bands], np.int32)
+        bin_triangles(draw_rows, height, n_bands, bin_start, row_band, bin_tris)
+        bin_lo, bin_hi = bin_start[:-1], bin_start[1:]
+    else:  # one band a part: each walks the whole draw list
+        bin_tris = np.arange(draw_tris.shape[0], dtype=np.int32)
+        bin_lo, bin_hi = np.zeros(n_bands, np.int64), np.full(n_bands, draw_tris.shape[0], np.int64)
+    # Scratch rows, allocated here rather than by np.empty in the kernel: a kernel that calls
+    # np.empty carries a reference to numba.np.arrayobj's environment in its cache entry, and
+    # loading the entry then imports that module and its dependencies (36 ms of a warm 0.6 s
+    # process). Rows are padded to whole 64-byte lines so that two parts never share one.
+    n_channels = channels.shape[1]
+    channel_scratch = np.empty((n_parts, SCRATCH_ROWS, -(-max(n_channels, 1) // 8) * 8))
+    span_scratch = np.empty((n_parts, width + 8))
+    work = None if lighting is None else np.empty((n_parts, W_ROWS * COLUMNS))
+    run_parts(_draw_part, n_parts, n_bands, bin_lo, bin_hi, bin_tris, screen, fixed, extra_screen, extra_fixed,
+              channels, channels_back, extra_channels, extra_channels_back, draw_tris, draw_face, draw_facing,
+              draw_rows, perspective, visibility_pass, depth, tri_id, counters, gbufs, banded, direct, image,
+              background, channel_scratch, span_scratch, lighting, work)
+
+
+def _draw_part(part, n_parts, n_bands, bin_lo, bin_hi, bin_tris, screen, fixed, extra_screen, extra_fixed, channels,
+               channels_back, extra_channels, extra_channels_back, draw_tris, draw_face, draw_facing, draw_rows,
+               perspective, visibility_pass, depth, tri_id, counters, gbufs, banded, direct, image, background,
+               channel_scratch, span_scratch, lighting, work):
+    """Bands part, part + n_parts, ... of the frame, in turn (polyshade.workers.run_parts runs the parts
+    on their threads; the kernels release the GIL).
+
+    bin_lo, bin_hi (n_bands,) int64, bin_tris: band b walks the triangles bin_tris[bin_lo[b]:bin_hi[b]]
+    (bin_triangles' lists, or every triangle). gbufs: (1, H, C, W), the whole frame's G-buffer, or
+    with `banded` (n_parts, rows, C, W), a band G-buffer per part (gbufs[part] holds the band being
+    drawn). direct, image (H, W, 3) uint8, background: raster_rows' direct_rgb, rgb_8bit,
+    background. lighting: None, or phong_rows' arguments normal_at ... normal_out (image is its
+    out_8bit): light each band right after drawing it. channel_scratch, span_scratch, work:
+    (n_parts, ...), each part's rows. Other arguments as edgewalk.raster_rows'.
+
+    A Python loop, calling the raster and shade kernels once a band (about 3 us a call, 0.3 ms for
+    the 60 bands of a 1080p Phong frame): one kernel calling both compiled 3 s longer on a first
+    run, because Numba optimises a kernel again with everything it calls linked in.
+    """
+    height = depth.shape[0]
+    gbuf = gbufs[part if banded else 0]
+    own, span_w = channel_scratch[part], span_scratch[part]
+    if lighting is not None:
+        normal_at, position_at, color_at, colors, face_normals, material, lights, quantized, out, normal_out = lighting
+        want_normal = normal_out is not None
+        normal_out = normal_out if want_normal else _NO_NORMALS
+        lit_rows = work[part]  # phong_rows' working rows
+    for band in range(part, n_bands, n_parts):
+        row_lo = band * height // n_bands
+        row_hi = (band + 1) * height // n_bands
+        gbuf_row0 = row_lo if banded else 0
+        counters[band] = raster_rows(row_lo, row_hi, bin_tris, bin_lo[band], bin_hi[band], screen, fixed, extra_screen,
+                                     extra_fixed, channels, channels_back, extra_channels, extra_channels_back,
+                                     draw_tris, draw_facing, draw_rows, perspective, visibility_pass, depth, tri_id,
+                                     gbuf, gbuf_row0, direct, background, image, own, span_w)
+        if lighting is not None:
+            phong_rows(row_lo, row_hi, tri_id, gbuf, gbuf_row0, normal_at, position_at, color_at, colors, draw_face,
+                       draw_facing, face_normals, material, lights, background, quantized, out, image, want_normal,
+                       normal_out, lit_rows)
+
+
+# Placeholders for the arguments a frame does not use.
+_NO_FRAMEBUFFER = np.zeros((1, 1, 3), np.uint8)
+_NO_BACKGROUND = np.zeros(3)
+_NO_NORMALS = np.zeros((1, 1, 3))
+_NO_FACES = np.zeros(0, np.int32)
+_buffers = threading.local()
+
+
+def _band_gbufs(n_parts, band_rows, n_channels, width):
+    """(n_parts, band_rows, C, W) float64: a band G-buffer per part, kept per calling thread while
+    the shape stays the same (a fresh one would be page-faulted in every frame)."""
+    key = (n_parts, band_rows, n_channels, width)
+    if getattr(_buffers, "key", None) != key:
+        _buffers.key = key
+        _buffers.gbufs = np.empty(key)
+    return _buffers.gbufs

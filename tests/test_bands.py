@@ -1,0 +1,127 @@
+"""kernels/bands.py: the binning of the draw list, and Phong frames drawn and lit band by band.
+
+A Phong frame must come out the same bits whatever the bands (one, or dozens of band-sized
+G-buffers) and the threads, and its lighting (shade.phong_rows, through the SIMD
+lighting.illuminate_columns) must be illuminate() with surface_normal() at every pixel.
+"""
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from polyshade import Mesh, load_scene
+from polyshade.kernels import bands
+from polyshade.kernels.lighting import COLUMNS, W_ROWS, illuminate, material_color, pack_lighting
+from polyshade.kernels.shade import phong_rows, surface_normal
+from polyshade.pipeline import render_frame
+from polyshade.primitives import icosphere
+
+
+@settings(max_examples=60, deadline=None)
+@given(height=st.integers(1, 80), n_bands=st.integers(1, 80), data=st.data())
+def test_bins_hold_the_triangles_reaching_each_band_in_draw_order(height, n_bands, data):
+    n_bands = min(n_bands, height)
+    n_tris = data.draw(st.integers(0, 40))
+    rows = np.array([sorted(data.draw(st.tuples(st.integers(0, height), st.integers(0, height))))
+                     for _ in range(n_tris)], np.int32).reshape(-1, 2)
+    if n_tris and data.draw(st.booleans()):
+        rows[0] = (rows[0, 1], rows[0, 1])   # a triangle with no rows reaches no band
+    bin_start, row_band = np.empty(n_bands + 1, np.int64), np.empty(height, np.int32)
+    bands.bin_triangles(rows, height, n_bands, bin_start, row_band, np.zeros(0, np.int32))
+    counted = bin_start.copy()
+    bin_tris = np.empty(bin_start[n_bands], np.int32)
+    bands.bin_triangles(rows, height, n_bands, bin_start, row_band, bin_tris)
+    assert np.array_equal(bin_start, counted)   # the fill leaves the starts as the count made them
+    for b in range(n_bands):
+        lo, hi = b * height // n_bands, (b + 1) * height // n_bands
+        expected = [t for t in range(n_tris) if rows[t, 0] < rows[t, 1] and rows[t, 0] < hi and rows[t, 1] > lo]
+        assert bin_tris[bin_start[b]:bin_start[b + 1]].tolist() == expected
+
+
+def _sphere_scene(**keys):
+    base = {"mode": "phong", "width": 200, "height": 150, "camera": {"eye": [0, 0, 3]}}
+    base.update(keys)
+    return load_scene(base)
+
+
+SCENES = {
+    "default": {},
+    "inside, back faces lit": {"cull": "none", "camera": {"eye": [0.1, 0.2, 0.3], "near": 0.01}},
+    "point lights, blinn": {"reflection": "blinn", "lights": [
+        {"type": "point", "position": [1, 2, 2], "color": [0.9, 0.7, 0.4], "attenuation": [1, 0.1, 0.05]},
+        {"type": "directional", "direction": [-1, 0, 1], "color": [0.3, 0.2, 0.5]}]},
+    "shininess 7.5, vertex colours": {"vertex_colors": True, "material": {
+        "color": [0.9, 0.5, 0.2], "ka": 0.2, "kd": 0.7, "ks": 0.5, "shininess": 7.5}},
+}
+
+
+@pytest.fixture(scope="module")
+def sphere():
+    vertices, triangles = icosphere(3)
+    colors = np.abs(vertices) / np.abs(vertices).max()
+    return Mesh.from_arrays(vertices, triangles, vertex_colors=colors)
+
+
+@pytest.mark.parametrize("name", sorted(SCENES))
+def test_phong_frames_are_the_same_bits_for_any_bands_and_threads(sphere, name, monkeypatch):
+    scene = _sphere_scene(**SCENES[name])
+    monkeypatch.setattr(bands, "BAND_BYTES", 1 << 40)   # one band: the whole frame's G-buffer
+    whole = render_frame(sphere, scene, threads=1, aovs=("normal",))
+    whole_8bit = render_frame(sphere, scene, threads=1, output="uint8")
+    assert whole.stats["raster_bands"] == 1 and whole.coverage.any()
+    for band_bytes, threads in ((200 * 60 * 7, 1), (200 * 60 * 7, 2), (1, 2)):   # bands of 5-7 rows, of 1 row
+        monkeypatch.setattr(bands, "BAND_BYTES", band_bytes)
+        banded = render_frame(sphere, scene, threads=threads, aovs=("normal",))
+        assert banded.stats["raster_bands"] == 150 if band_bytes == 1 else banded.stats["raster_bands"] >= 15
+        for got, expected in ((banded.intensity, whole.intensity), (banded.normal, whole.normal),
+                              (banded.depth, whole.depth), (banded.coverage, whole.coverage)):
+            assert np.array_equal(got, expected)
+        banded_8bit = render_frame(sphere, scene, threads=threads, output="uint8")
+        assert np.array_equal(banded_8bit.image, whole_8bit.image)
+        assert banded.stats["samples_written"] == whole.stats["samples_written"]
+
+
+def test_phong_rows_is_illuminate_with_surface_normal_at_every_pixel():
+    """A G-buffer of random channels, holes, back faces and too-short normals, lit by phong_rows and
+    pixel by pixel by the scalar functions."""
+    from types import SimpleNamespace
+
+    rng = np.random.default_rng(8)
+    height, width, n_faces = 5, 3 * COLUMNS + 17, 40
+    scene = SimpleNamespace(
+        material=SimpleNamespace(color=(0.9, 0.5, 0.2), ka=0.2, kd=0.7, ks=0.5, shininess=32.0),
+        ambient=(1.0, 1.0, 1.0), reflection="phong",
+        lights=[SimpleNamespace(type="point", position=(1.0, 2.0, 2.0), color=(0.9, 0.7, 0.4),
+                                attenuation=(1.0, 0.1, 0.05), direction=None),
+                SimpleNamespace(type="directional", direction=(0.3, 0.5, 0.8), color=(1.0, 1.0, 1.0),
+                                position=None, attenuation=None)])
+    material, lights = pack_lighting(scene, np.array([0.0, 0.0, 3.0]))
+    tri_id = rng.integers(-1, n_faces, size=(height, width)).astype(np.int32)
+    tri_id[:, 100:400] = 7                   # runs longer than COLUMNS, cut into pieces
+    tri_id[2, :] = -1                        # an empty row
+    gbuf = rng.normal(size=(height, 9, width))
+    gbuf[0, 0:3, ::5] *= 1e-8                # normals too short to normalise: the face normal
+    gbuf[1, 0:3, ::7] = 0.0
+    gbuf[:, 6:9] = np.abs(gbuf[:, 6:9])      # vertex colours
+    draw_face = rng.integers(0, 10, size=n_faces).astype(np.int32)
+    draw_facing = np.where(rng.uniform(size=n_faces) < 0.3, -1, 1).astype(np.int8)
+    face_normals = rng.normal(size=(10, 3))
+    face_normals /= np.linalg.norm(face_normals, axis=1, keepdims=True)
+    background = np.array([0.1, 0.2, 0.3])
+    colors = material_color(material)
+    for color_at in (6, -1):
+        out = np.full((height, width, 3), np.nan)
+        normal_out = np.full((height, width, 3), np.nan)
+        image = np.zeros((1, 1, 3), np.uint8)
+        phong_rows(0, height, tri_id, gbuf, 0, 0, 3, color_at, colors, draw_face, draw_facing, face_normals,
+                   material, lights, background, False, out, image, True, normal_out, np.empty(W_ROWS * COLUMNS))
+        for row in range(height):
+            for i in range(width):
+                t = tri_id[row, i]
+                if t < 0:
+                    assert np.array_equal(out[row, i], background) and not normal_out[row, i].any()
+                    continue
+                n = surface_normal(gbuf, row, i, 0, t, draw_face, draw_facing, face_normals)
+                c = gbuf[row, 6:9, i] if color_at >= 0 else colors[0]
+                expected = illuminate(*gbuf[row, 3:6, i], *n, *c, material, lights)
+                assert np.array_equal(out[row, i], expected) and np.array_equal(normal_out[row, i], n), (row, i)
