@@ -24,8 +24,21 @@ def _point(position, color=(1.0, 1.0, 1.0), attenuation=None):
 
 
 def _light(scene, eye, p, n):
+    """illuminate() at one point, checked to be the same bits as illuminate_columns (what the
+    kernels light with) at that point."""
+    from polyshade.kernels.lighting import COLUMNS, W_CR, W_NX, W_PX, W_R, W_ROWS, illuminate_columns
+
     material, lights = pack_lighting(scene, np.asarray(eye, dtype=np.float64))
-    return np.array(illuminate(*p, *n, *COLOR, material, lights))
+    expected = np.array(illuminate(*p, *n, *COLOR, material, lights))
+    work = np.zeros(W_ROWS * COLUMNS)
+    for k in range(3):
+        work[(W_NX + k) * COLUMNS] = n[k]
+        work[(W_PX + k) * COLUMNS] = p[k]
+        work[(W_CR + k) * COLUMNS] = COLOR[k]
+    illuminate_columns(work, 1, material, lights)
+    columns = work[[W_R * COLUMNS, (W_R + 1) * COLUMNS, (W_R + 2) * COLUMNS]]
+    assert np.array_equal(columns, expected, equal_nan=True)
+    return expected
 
 
 def test_ambient_only_when_the_light_is_behind():
@@ -169,7 +182,8 @@ def test_packing_marks_whole_shininess_only():
 # states it: the same bits for every kind of light, reflection and exponent, and every edge case
 # illuminate handles by a branch.
 _LIGHT_SETS = {
-    "directional": [_directional((0.3, 0.5, 0.8)), _directional((-1.0, 0.2, 0.1), (0.3, 0.2, 0.5))],
+    "directional": [_directional((0.3, 0.5, 0.8)), _directional((-1.0, 0.2, 0.1), (0.3, 0.2, 0.5)),
+                    _directional((1.0, 0.0, 0.0))],
     "point": [_point((1.0, 2.0, 2.0), (0.9, 0.7, 0.4), attenuation=(1.0, 0.1, 0.05)), _point((0.0, 0.0, 0.0))],
     "mixed": [_point((0.5, -1.0, 1.5), (0.8, 0.9, 1.0)), _directional((0.0, 0.0, 1.0), (0.2, 0.2, 0.2))],
 }
@@ -181,7 +195,7 @@ def _random_points(rng, k):
     positions[4] = (0.0, 0.0, 5.0)             # at the eye: V = 0
     normals = rng.normal(size=(k, 3))
     normals /= np.linalg.norm(normals, axis=1, keepdims=True)
-    normals[5] = (0.0, 0.0, 1.0)               # N.L exactly 0 for light (1, 0, 0)-like cases below
+    normals[5] = (0.0, 0.0, 1.0)               # N.L exactly 0 for the directional light (1, 0, 0)
     colors = rng.uniform(0.0, 1.0, size=(k, 3))
     return positions, normals, colors
 
