@@ -8,11 +8,12 @@ its rows in draw order and writes only its own rows, so the depth buffer never r
 is the same bits for any number of bands, parts or threads.
 
 Why Phong frames are drawn band by band: a 1080p Phong G-buffer is 100 MB (six float64 channels a
-pixel). Written by the raster stage for the whole frame and read back by the shade stage, it went
-through main memory twice, which on ico7 cost the raster stage 4-5 ms and the shade stage's reads
-3-7 ms on one thread (measured with the buffer out of the cache). Drawn and lit a band at a time,
-a band's G-buffer rows are written and read back in the cache, and one band-sized buffer per part
-serves the whole frame. The bands are then thin (BAND_BYTES of buffers each: 60 of them at 1080p),
+pixel). Written by the raster stage for the whole frame and read back by the shade stage, it goes
+through main memory: on ico7, one thread, reading it back took 5-7 ms, and the planar layout the
+SIMD shade wants (shade.phong_rows) cost the raster stage 4-5 ms more than the interleaved one did,
+when written to memory (both measured with the buffer out of the cache). Drawn and lit a band at
+a time, a band's G-buffer rows are written and read back in the cache, and one band-sized buffer
+per part serves the whole frame. The bands are then thin (BAND_BYTES of buffers each: 60 of them at 1080p),
 and walking the whole draw list once per band would cost more than the pixels, so the draw list
 is first binned: each band gets the list of the triangles that reach its rows (a counting sort,
 which keeps the draw order within a band).
