@@ -477,3 +477,20 @@ def test_command_errors_are_one_line(tmp_path):
     result = runner.invoke(main, ["explore", "--port", "70000"])
     assert result.exit_code == 2
     assert "explore" in runner.invoke(main, ["--help"]).output
+
+
+def test_a_client_that_resets_the_connection_leaves_no_traceback(server, capfd):
+    """A browser (or the test above) that closes a kept-alive connection with a reset while the
+    server waits for its next request is not an error: no traceback on stderr (it made the Ctrl-C
+    test above fail when it happened just before the signal)."""
+    import struct
+
+    host, port = server.server_address[:2]
+    client = socket.create_connection((host, port), timeout=30)
+    client.sendall(b"GET /api/params HTTP/1.1\r\nHost: x\r\n\r\n")
+    assert client.recv(12).startswith(b"HTTP/1.")
+    client.setsockopt(socket.SOL_SOCKET, socket.SO_LINGER, struct.pack("ii", 1, 0))   # close = RST
+    client.close()
+    time.sleep(0.5)   # the handler's thread reads the reset
+    err = capfd.readouterr().err
+    assert "Traceback" not in err and "ConnectionResetError" not in err, err

@@ -152,6 +152,13 @@ class ExplorerServer(ThreadingHTTPServer):
         self.verbose = verbose
         super().__init__(address, ExplorerHandler)
 
+    def handle_error(self, request, client_address):
+        """A client that went away (a reset or a broken pipe, as a browser closing a kept-alive
+        connection does) is not an error worth a traceback; anything else is printed as before."""
+        if isinstance(sys.exc_info()[1], (BrokenPipeError, ConnectionResetError)):
+            return
+        super().handle_error(request, client_address)
+
     @property
     def url(self) -> str:
         host, port = self.server_address[:2]
