@@ -38,7 +38,7 @@ from .shade import quantize_value
 SUBPIXEL = 256           # fixed-point units per pixel
 HALF = SUBPIXEL // 2     # a pixel centre's offset within its pixel, in fixed-point units
 
-# What one walk over the draw list does (see rasterize's `visibility_pass`).
+# What one walk over the draw list does (see raster_rows' `visibility_pass`).
 SWEEP_ALL = 0            # depth test, and the channels of every fragment that passes it
 SWEEP_DEPTH = 1          # depth test only: depth and triangle id
 SWEEP_CHANNELS = 2       # channels only, where the triangle id says the triangle is visible
