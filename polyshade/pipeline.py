@@ -15,7 +15,6 @@ from .camera import view_projection
 from .errors import MeshError, SceneError
 from .image import quantize, to_output
 from .kernels import bands
-from .kernels.bands import rasterize
 from .kernels import clip as clip_kernels
 from .kernels.lines import draw_wireframe
 from .kernels.lighting import EVERY_POINT, illuminate_points, material_color, pack_lighting
@@ -371,9 +370,10 @@ def _render(mesh, scene, aovs, quantized):
                          layout.color, material_color(material), shading.face_normals, material, lights, background,
                          quantized, intensity, image, normal)
     else:
-        rasterize(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels,
-                  extra_channels_back, draw_tris, draw_facing, draw_rows, scene.perspective_correct, visibility_pass,
-                  n_bands, depth, tri_id, gbuf, counters, image if direct else None, background, n_parts)
+        bands.rasterize(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels,
+                        extra_channels_back, draw_tris, draw_facing, draw_rows, scene.perspective_correct,
+                        visibility_pass, n_bands, depth, tri_id, gbuf, counters, image if direct else None,
+                        background, n_parts)
     timer.lap("raster")
 
     # 5. shade stage: every pixel written once (already, by the raster stage, for Phong and direct Gouraud).
