@@ -3,14 +3,13 @@
 Pure-Python orchestration over the kernels in polyshade.kernels; every array handed to a kernel is
 C-contiguous float64 / int32 / int8 / uint8 so that each kernel compiles exactly once.
 """
-import threading
 import time
 import weakref
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import workers
+from . import scratch, workers
 from .camera import view_projection
 from .errors import MeshError, SceneError
 from .image import quantize, to_output
@@ -108,8 +107,8 @@ def _vertex_channels(layout, shading, surface_colors, two_sided, material, light
     if layout.copy_from >= 0 and layout.copy_from != layout.color:  # gouraud: lit per frame
         def lit_channels(flip):
             k = shading.positions.shape[0]
-            channels = np.empty((k, layout.size))
-            lit = channels if layout.size == 3 else np.empty((k, 3))
+            channels = scratch.take("channels_back" if flip else "channels", (k, layout.size))
+            lit = channels if layout.size == 3 else scratch.take("lit", (k, 3))
             illuminate_points(shading.positions, shading.normals, surface_colors, flip, material, lights, True,
                               used_vertices, lit)
             if lit is not channels:
@@ -131,22 +130,6 @@ def _vertex_channels(layout, shading, surface_colors, two_sided, material, light
         _static_channel_cache[key] = _readonly(channels)
         weakref.finalize(shading, _static_channel_cache.pop, key, None)
     return channels, channels
-
-
-# The raster stage's triangle-id buffer and G-buffer, kept between frames of the same size: a fresh
-# 100 MB G-buffer costs more in first-touch page faults than the rasterizer spends filling it.
-# Thread-local, so renders in several threads (the explorer's server) never share them. They never
-# leave render_frame: the Frame gets fresh arrays.
-_scratch = threading.local()
-
-
-def _scratch_buffers(height, width, n_channels):
-    """(tri_id (H, W) int32, gbuf (H, C, W) float64), reused while the size stays the same."""
-    key = (height, width, n_channels)
-    if getattr(_scratch, "key", None) != key:
-        _scratch.key = key
-        _scratch.buffers = (np.empty((height, width), np.int32), np.empty((height, n_channels, width)))
-    return _scratch.buffers
 
 
 AOVS = ("normal",)
@@ -264,19 +247,19 @@ def _render(mesh, scene, aovs, quantized):
 
     # 2. vertex stage: clip-space positions.
     vp = view_projection(camera, width, height)
-    clip = np.empty((n_vertices, 4))
-    screen = np.empty((n_vertices, 4))
-    fixed = np.empty((n_vertices, 2), np.int64)
-    outcode = np.empty(n_vertices, np.uint8)
+    clip = scratch.take("clip", (n_vertices, 4))
+    screen = scratch.take("screen", (n_vertices, 4))
+    fixed = scratch.take("fixed", (n_vertices, 2), np.int64)
+    outcode = scratch.take("outcode", n_vertices, np.uint8)
     gx, gy = clip_kernels.guard_factors(width, height)
     clip_kernels.project_vertices(positions, vp, width, height, gx, gy, clip, screen, fixed, outcode)
     timer.lap("transform")
 
     # 3. triangle stage: cull, clip, draw list.
     n_faces = triangles.shape[0]
-    status = np.empty(n_faces, np.int8)
-    facing = np.empty(n_faces, np.int8)
-    face_rows = np.empty((n_faces, 2), np.int32)
+    status = scratch.take("status", n_faces, np.int8)
+    facing = scratch.take("facing", n_faces, np.int8)
+    face_rows = scratch.take("face_rows", (n_faces, 2), np.int32)
     # A fixed number of chunks (enough to balance two to eight threads), so that the overdraw
     # estimate and the visibility-pass decision do not depend on the thread count.
     n_chunks = max(1, min(CLASSIFY_CHUNKS, n_faces))
@@ -287,12 +270,13 @@ def _render(mesh, scene, aovs, quantized):
     n_status = chunk_counts[:, :clip_kernels.N_STATUS].sum(axis=0)
     n_clip = int(n_status[clip_kernels.ST_CLIP])
     clipped = np.flatnonzero(status == clip_kernels.ST_CLIP).astype(np.int64) if n_clip else _NO_FACES
-    extra_screen = np.empty((clip_kernels.MAX_POLY * n_clip, 4))
-    extra_fixed = np.empty((clip_kernels.MAX_POLY * n_clip, 2), np.int64)
-    extra_weights = np.empty((clip_kernels.MAX_POLY * n_clip, 3))
-    extra_source = np.empty(clip_kernels.MAX_POLY * n_clip, np.int64)
-    piece_count = np.zeros(n_clip, np.int64)
-    pieces = np.empty(((clip_kernels.MAX_POLY - 2) * n_clip, 3), np.int64)
+    n_extra_max = clip_kernels.MAX_POLY * n_clip
+    extra_screen = scratch.take("extra_screen", (n_extra_max, 4))
+    extra_fixed = scratch.take("extra_fixed", (n_extra_max, 2), np.int64)
+    extra_weights = scratch.take("extra_weights", (n_extra_max, 3))
+    extra_source = scratch.take("extra_source", n_extra_max, np.int64)
+    piece_count = scratch.take("piece_count", n_clip, np.int64)  # clip_triangles writes every entry
+    pieces = scratch.take("pieces", ((clip_kernels.MAX_POLY - 2) * n_clip, 3), np.int64)
     n_extra, n_pieces = 0, 0
     if n_clip:
         n_extra, n_pieces = clip_kernels.clip_triangles(
@@ -303,13 +287,13 @@ def _render(mesh, scene, aovs, quantized):
     extra_weights = extra_weights[:n_extra]
     extra_source = extra_source[:n_extra]
     n_draw = int(n_status[clip_kernels.ST_DRAW]) + n_pieces
-    draw_tris = np.empty((n_draw, 3), np.int32)
-    draw_face = np.empty(n_draw, np.int32)
-    draw_facing = np.empty(n_draw, np.int8)
-    draw_rows = np.empty((n_draw, 2), np.int32)
+    draw_tris = scratch.take("draw_tris", (n_draw, 3), np.int32)
+    draw_face = scratch.take("draw_face", n_draw, np.int32)
+    draw_facing = scratch.take("draw_facing", n_draw, np.int8)
+    draw_rows = scratch.take("draw_rows", (n_draw, 2), np.int32)
     # Gouraud lights only the vertices that drawn faces use (half of a closed mesh's, once back faces
     # are culled).
-    used_vertices = np.empty(n_vertices, np.uint8) if mode == "gouraud" else EVERY_POINT
+    used_vertices = scratch.take("used_vertices", n_vertices, np.uint8) if mode == "gouraud" else EVERY_POINT
     n_back_drawn = clip_kernels.build_draw_list(triangles, status, facing, face_rows, height, piece_count, pieces,
                                                 n_vertices, draw_tris, draw_face, draw_facing, draw_rows,
                                                 used_vertices)
@@ -323,8 +307,9 @@ def _render(mesh, scene, aovs, quantized):
     channels, channels_back = _vertex_channels(layout, shading, surface_colors, two_sided, material, lights,
                                                used_vertices)
     n_channels = layout.size
-    extra_channels = np.empty((n_extra, n_channels))
-    extra_channels_back = extra_channels if channels_back is channels else np.empty((n_extra, n_channels))
+    extra_channels = scratch.take("extra_channels", (n_extra, n_channels))
+    extra_channels_back = (extra_channels if channels_back is channels
+                           else scratch.take("extra_channels_back", (n_extra, n_channels)))
     if n_extra:  # only frames that clipped need it (and only they pay for compiling it)
         clip_kernels.interpolate_extra(channels, triangles, extra_source, extra_weights, extra_channels)
         if extra_channels_back is not extra_channels:
@@ -354,7 +339,8 @@ def _render(mesh, scene, aovs, quantized):
     # edge walker writes the pixels itself and no G-buffer is needed (nor a shade stage).
     direct = quantized and mode == "gouraud" and layout.copy_from == 0 and n_channels == 3
     depth = np.empty((height, width))
-    tri_id, gbuf = _scratch_buffers(height, width, 0 if direct or banded else n_channels)
+    tri_id = scratch.take("tri_id", (height, width), np.int32)
+    gbuf = scratch.take("gbuf", (height, 0 if direct or banded else n_channels, width))
     counters = np.zeros((n_bands, 2), np.int64)
     if quantized:
         intensity, image = np.empty((1, 1, 3)), np.empty((height, width, 3), np.uint8)

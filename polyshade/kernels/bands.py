@@ -18,11 +18,10 @@ and walking the whole draw list once per band would cost more than the pixels, s
 is first binned: each band gets the list of the triangles that reach its rows (a counting sort,
 which keeps the draw order within a band).
 """
-import threading
-
 import numpy as np
 from .jit import njit
 
+from .. import scratch
 from ..workers import current_threads, run_parts
 from .edgewalk import SCRATCH_ROWS, raster_rows
 from .lighting import COLUMNS, W_ROWS
@@ -110,7 +109,7 @@ def draw_phong(screen, fixed, extra_screen, extra_fixed, channels, channels_back
     """
     height, width = depth.shape
     band_rows = -(-height // n_bands)
-    gbufs = _band_gbufs(min(n_parts, n_bands), band_rows, channels.shape[1], width)
+    gbufs = scratch.take("band_gbufs", (min(n_parts, n_bands), band_rows, channels.shape[1], width))
     lighting = (normal_at, position_at, color_at, colors, face_normals, material, lights, quantized, out, normal_out)
     _draw(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels, extra_channels_back,
           draw_tris, draw_face, draw_facing, draw_rows, perspective, visibility_pass, n_bands, n_parts, depth, tri_id,
@@ -123,22 +122,23 @@ def _draw(screen, fixed, extra_screen, extra_fixed, channels, channels_back, ext
     height, width = depth.shape
     n_parts = min(n_bands, current_threads() if n_parts is None else n_parts)
     if n_bands > n_parts:
-        bin_start, row_band = np.empty(n_bands + 1, np.int64), np.empty(height, np.int32)
+        bin_start = scratch.take("bin_start", n_bands + 1, np.int64)
+        row_band = scratch.take("row_band", height, np.int32)
         bin_triangles(draw_rows, height, n_bands, bin_start, row_band, _NO_FACES)
-        bin_tris = np.empty(bin_start[n_bands], np.int32)
+        bin_tris = scratch.take("bin_tris", bin_start[n_bands], np.int32)
         bin_triangles(draw_rows, height, n_bands, bin_start, row_band, bin_tris)
         bin_lo, bin_hi = bin_start[:-1], bin_start[1:]
     else:  # one band a part: each walks the whole draw list
-        bin_tris = np.arange(draw_tris.shape[0], dtype=np.int32)
+        bin_tris = scratch.take_range("every_triangle", draw_tris.shape[0])
         bin_lo, bin_hi = np.zeros(n_bands, np.int64), np.full(n_bands, draw_tris.shape[0], np.int64)
     # Scratch rows, allocated here rather than by np.empty in the kernel: a kernel that calls
     # np.empty carries a reference to numba.np.arrayobj's environment in its cache entry, and
     # loading the entry then imports that module and its dependencies (36 ms of a warm 0.6 s
     # process). Rows are padded to whole 64-byte lines so that two parts never share one.
     n_channels = channels.shape[1]
-    channel_scratch = np.empty((n_parts, SCRATCH_ROWS, -(-max(n_channels, 1) // 8) * 8))
-    span_scratch = np.empty((n_parts, width + 8))
-    work = None if lighting is None else np.empty((n_parts, W_ROWS * COLUMNS))
+    channel_scratch = scratch.take("channel_rows", (n_parts, SCRATCH_ROWS, -(-max(n_channels, 1) // 8) * 8))
+    span_scratch = scratch.take("span_rows", (n_parts, width + 8))
+    work = None if lighting is None else scratch.take("lighting_rows", (n_parts, W_ROWS * COLUMNS))
     run_parts(_draw_part, n_parts, n_bands, bin_lo, bin_hi, bin_tris, screen, fixed, extra_screen, extra_fixed,
               channels, channels_back, extra_channels, extra_channels_back, draw_tris, draw_face, draw_facing,
               draw_rows, perspective, visibility_pass, depth, tri_id, counters, gbufs, banded, direct, image,
@@ -191,14 +191,3 @@ _NO_FRAMEBUFFER = np.zeros((1, 1, 3), np.uint8)
 _NO_BACKGROUND = np.zeros(3)
 _NO_NORMALS = np.zeros((1, 1, 3))
 _NO_FACES = np.zeros(0, np.int32)
-_buffers = threading.local()
-
-
-def _band_gbufs(n_parts, band_rows, n_channels, width):
-    """(n_parts, band_rows, C, W) float64: a band G-buffer per part, kept per calling thread while
-    the shape stays the same (a fresh one would be page-faulted in every frame)."""
-    key = (n_parts, band_rows, n_channels, width)
-    if getattr(_buffers, "key", None) != key:
-        _buffers.key = key
-        _buffers.gbufs = np.empty(key)
-    return _buffers.gbufs
