@@ -384,7 +384,7 @@ def _render(mesh, scene, aovs, quantized):
                                       normal)
     timer.lap("shade")
 
-    covered = int(coverage.sum())
+    covered = int(np.count_nonzero(coverage))  # (sum() would first cast H x W bools to int64)
     stats = {
         "triangles_in": int(n_faces),
         "outside_view": int(n_status[clip_kernels.ST_OUTSIDE]),
