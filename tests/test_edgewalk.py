@@ -1,7 +1,7 @@
 """The edge walker against independent oracles: coverage (fill rule), interpolation, depth test."""
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from rasterhelp import barycentric_at_centres, brute_force_coverage, raster
@@ -253,3 +253,27 @@ def test_long_thin_triangles_interpolate_exactly(perspective, xy):
     weights = lam * inv_w
     expected = weights @ values / weights.sum(axis=1, keepdims=True)
     assert np.abs(gbuf[covered] - expected).max() <= 1e-5 * np.abs(values).max()
+
+
+# Fixed-point coordinates anywhere inside the guard band (|x|, |y| < 2**28 units), with the values
+# the float64 quotients get wrong most easily: exact multiples, and the largest magnitudes.
+fixed_coord = st.one_of(st.integers(-2 ** 28, 2 ** 28), st.integers(-4096, 4096),
+                        st.sampled_from([-2 ** 28, 2 ** 28 - 1, -1, 0, 1, 127, 128, 129, 255, 256]))
+
+
+@settings(deadline=None, max_examples=400)
+@given(fixed_coord, fixed_coord, fixed_coord, st.integers(1, 2 ** 28), st.integers(-2 ** 20, 2 ** 20))
+@example(-113070117, -109242155, 177376171, 3, -972393)  # the float quotient's ceiling is 1 short
+def test_edge_start_is_the_exact_integer_dda_state(xa, ya, xb, rise, row):
+    """The DDA state comes from float64 quotients corrected in integers: it must be the exact state
+    that integer division gives, for any edge and scanline inside the guard band."""
+    from polyshade.kernels.edgewalk import HALF, SUBPIXEL, _edge_start
+
+    yb = ya + rise
+    d = SUBPIXEL * rise
+    n = (xa - HALF) * rise + (row * SUBPIXEL + HALF - ya) * (xb - xa)
+    q = -((-n) // d)
+    step = SUBPIXEL * (xb - xa)
+    expected = (q, q * d - n, step // d, step - (step // d) * d, d)
+    assert tuple(int(v) for v in _edge_start(xa, ya, xb, yb, row)) == expected
+    assert tuple(int(v) for v in _edge_start.py_func(xa, ya, xb, yb, row)) == expected

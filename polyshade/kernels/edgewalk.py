@@ -70,11 +70,27 @@ def _edge_start(xa, ya, xb, yb, row):
     dx = xb - xa
     yc = row * SUBPIXEL + HALF
     n = (xa - HALF) * den + (yc - ya) * dx
-    q = ceil_div(n, d)
+    # The quotients from a float64 division, then made exact by one integer correction: the
+    # float quotient is within far less than 1 of the true one (|q| < 2**20 pixels inside the
+    # guard band, relative error a few 2**-53), and a 64-bit integer division cost 3-4 times as
+    # long, twice an edge.
+    q = np.int64(np.ceil(n / d))
     r = q * d - n
+    if r < 0:
+        q += 1
+        r += d
+    elif r >= d:
+        q -= 1
+        r -= d
     step = SUBPIXEL * dx
-    q_step = step // d
+    q_step = np.int64(np.floor(dx / den))
     r_step = step - q_step * d
+    if r_step < 0:
+        q_step -= 1
+        r_step += d
+    elif r_step >= d:
+        q_step += 1
+        r_step -= d
     return q, r, q_step, r_step, d
 
 
