@@ -348,22 +348,22 @@ def _render(mesh, scene, aovs, quantized):
         intensity, image = np.empty((height, width, 3)), np.empty((1, 1, 3), np.uint8)
     background = np.asarray(scene.background, dtype=np.float64)
     normal = np.empty((height, width, 3)) if "normal" in aovs else None
+    coverage = np.empty((height, width), bool)
     if banded:
         # The raster stage's time then includes the lighting (the shade stage's work for Phong).
         bands.draw_phong(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels,
                          extra_channels_back, draw_tris, draw_face, draw_facing, draw_rows, scene.perspective_correct,
                          visibility_pass, n_bands, n_parts, depth, tri_id, counters, layout.normal, layout.position,
                          layout.color, material_color(material), shading.face_normals, material, lights, background,
-                         quantized, intensity, image, normal)
+                         quantized, intensity, image, normal, coverage)
     else:
         bands.rasterize(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels,
                         extra_channels_back, draw_tris, draw_facing, draw_rows, scene.perspective_correct,
                         visibility_pass, n_bands, depth, tri_id, gbuf, counters, image if direct else None,
-                        background, n_parts)
+                        background, n_parts, coverage)
     timer.lap("raster")
 
     # 5. shade stage: every pixel written once (already, by the raster stage, for Phong and direct Gouraud).
-    coverage = tri_id >= 0
     if not (direct or banded):
         if mode == "flat":
             how = shade_kernels.RESOLVE_TABLE

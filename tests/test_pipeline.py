@@ -332,3 +332,4 @@ def test_gouraud_written_straight_to_8_bits_equals_the_float_path(sphere, monkey
     assert floats.coverage.any()
     assert np.array_equal(direct.image, quantize(floats.intensity))
     assert np.array_equal(direct.depth, floats.depth)
+    assert np.array_equal(direct.coverage, floats.coverage)  # from depth, or from ids with the visibility pass

@@ -23,7 +23,7 @@ from .jit import njit
 
 from .. import scratch
 from ..workers import current_threads, run_parts
-from .edgewalk import SCRATCH_ROWS, raster_rows
+from .edgewalk import SCRATCH_ROWS, raster_rows, writes_triangle_ids
 from .lighting import COLUMNS, W_ROWS
 from .shade import phong_rows
 
@@ -80,26 +80,27 @@ def bin_triangles(draw_rows, height, n_bands, bin_start, row_band, bin_tris):
 
 def rasterize(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels, extra_channels_back,
               draw_tris, draw_facing, draw_rows, perspective, visibility_pass, n_bands, depth, tri_id, gbuf, counters,
-              rgb_8bit=None, background=None, n_parts=None):
+              rgb_8bit=None, background=None, n_parts=None, coverage=None):
     """The raster stage into a G-buffer of the whole frame: edgewalk.raster_rows for each of n_bands
     bands, in n_parts parts (default: one per current thread, at most n_bands).
 
     Arguments as edgewalk.raster_rows'; gbuf: (H, C, W) float64; counters: (n_bands, 2) int64,
     each band's counts. rgb_8bit: None, or the (H, W, 3) uint8 framebuffer to write the three
     channels to directly (raster_rows' direct_rgb), with background (3,) for the pixels no
-    triangle covers.
+    triangle covers; tri_id is then filled only if edgewalk.writes_triangle_ids() says so.
+    coverage: None, or (H, W) bool to get the frame's coverage (each part fills its bands' rows).
     """
     direct = rgb_8bit is not None
     _draw(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels, extra_channels_back,
           draw_tris, None, draw_facing, draw_rows, perspective, visibility_pass, n_bands, n_parts, depth, tri_id,
           counters, gbuf[None], False, direct, rgb_8bit if direct else _NO_FRAMEBUFFER,
-          background if direct else _NO_BACKGROUND, None)
+          background if direct else _NO_BACKGROUND, None, coverage)
 
 
 def draw_phong(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels, extra_channels_back,
                draw_tris, draw_face, draw_facing, draw_rows, perspective, visibility_pass, n_bands, n_parts, depth,
                tri_id, counters, normal_at, position_at, color_at, colors, face_normals, material, lights,
-               background, quantized, out, out_8bit, normal_out):
+               background, quantized, out, out_8bit, normal_out, coverage=None):
     """The raster and shade stages of a Phong frame: each of n_bands bands (see rows_per_band) is
     drawn (edgewalk.raster_rows) into its part's band G-buffer and then lit from it
     (shade.phong_rows), in n_parts parts on the current threads.
@@ -113,12 +114,12 @@ def draw_phong(screen, fixed, extra_screen, extra_fixed, channels, channels_back
     lighting = (normal_at, position_at, color_at, colors, face_normals, material, lights, quantized, out, normal_out)
     _draw(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels, extra_channels_back,
           draw_tris, draw_face, draw_facing, draw_rows, perspective, visibility_pass, n_bands, n_parts, depth, tri_id,
-          counters, gbufs, True, False, out_8bit, background, lighting)
+          counters, gbufs, True, False, out_8bit, background, lighting, coverage)
 
 
 def _draw(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels, extra_channels_back,
           draw_tris, draw_face, draw_facing, draw_rows, perspective, visibility_pass, n_bands, n_parts, depth, tri_id,
-          counters, gbufs, banded, direct, image, background, lighting):
+          counters, gbufs, banded, direct, image, background, lighting, coverage):
     height, width = depth.shape
     n_parts = min(n_bands, current_threads() if n_parts is None else n_parts)
     if n_bands > n_parts:
@@ -142,13 +143,13 @@ def _draw(screen, fixed, extra_screen, extra_fixed, channels, channels_back, ext
     run_parts(_draw_part, n_parts, n_bands, bin_lo, bin_hi, bin_tris, screen, fixed, extra_screen, extra_fixed,
               channels, channels_back, extra_channels, extra_channels_back, draw_tris, draw_face, draw_facing,
               draw_rows, perspective, visibility_pass, depth, tri_id, counters, gbufs, banded, direct, image,
-              background, channel_scratch, span_scratch, lighting, work)
+              background, channel_scratch, span_scratch, lighting, work, coverage)
 
 
 def _draw_part(part, n_parts, n_bands, bin_lo, bin_hi, bin_tris, screen, fixed, extra_screen, extra_fixed, channels,
                channels_back, extra_channels, extra_channels_back, draw_tris, draw_face, draw_facing, draw_rows,
                perspective, visibility_pass, depth, tri_id, counters, gbufs, banded, direct, image, background,
-               channel_scratch, span_scratch, lighting, work):
+               channel_scratch, span_scratch, lighting, work, coverage):
     """Bands part, part + n_parts, ... of the frame, in turn (polyshade.workers.run_parts runs the parts
     on their threads; the kernels release the GIL).
 
@@ -158,7 +159,9 @@ def _draw_part(part, n_parts, n_bands, bin_lo, bin_hi, bin_tris, screen, fixed, 
     drawn). direct, image (H, W, 3) uint8, background: raster_rows' direct_rgb, rgb_8bit,
     background. lighting: None, or phong_rows' arguments normal_at ... normal_out (image is its
     out_8bit): light each band right after drawing it. channel_scratch, span_scratch, work:
-    (n_parts, ...), each part's rows. Other arguments as edgewalk.raster_rows'.
+    (n_parts, ...), each part's rows. coverage: None, or (H, W) bool, set for each band's rows
+    once it is drawn (on the part's thread: numpy releases the GIL). Other arguments as
+    edgewalk.raster_rows'.
 
     A Python loop, calling the raster and shade kernels once a band (about 3 us a call, 0.3 ms for
     the 60 bands of a 1080p Phong frame): one kernel calling both compiled 3 s longer on a first
@@ -172,6 +175,7 @@ def _draw_part(part, n_parts, n_bands, bin_lo, bin_hi, bin_tris, screen, fixed, 
         want_normal = normal_out is not None
         normal_out = normal_out if want_normal else _NO_NORMALS
         lit_rows = work[part]  # phong_rows' working rows
+    ids_written = writes_triangle_ids.py_func(direct, visibility_pass)
     for band in range(part, n_bands, n_parts):
         row_lo = band * height // n_bands
         row_hi = (band + 1) * height // n_bands
@@ -184,6 +188,11 @@ def _draw_part(part, n_parts, n_bands, bin_lo, bin_hi, bin_tris, screen, fixed, 
             phong_rows(row_lo, row_hi, tri_id, gbuf, gbuf_row0, normal_at, position_at, color_at, colors, draw_face,
                        draw_facing, face_normals, material, lights, background, quantized, out, image, want_normal,
                        normal_out, lit_rows)
+        if coverage is not None:
+            if ids_written:
+                np.greater_equal(tri_id[row_lo:row_hi], 0, out=coverage[row_lo:row_hi])
+            else:  # depth is +inf where nothing was drawn, and at most 1 where something was
+                np.less_equal(depth[row_lo:row_hi], 1.0, out=coverage[row_lo:row_hi])
 
 
 # Placeholders for the arguments a frame does not use.

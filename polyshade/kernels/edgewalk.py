@@ -94,6 +94,15 @@ def _edge_start(xa, ya, xb, yb, row):
     return q, r, q_step, r_step, d
 
 
+@njit(cache=True)
+def writes_triangle_ids(direct_rgb, visibility_pass):
+    """Whether raster_rows fills tri_id: not for Gouraud straight into the framebuffer in one sweep,
+    where nothing reads it (the frame's coverage then comes from depth: +inf where nothing was
+    drawn). That is 4 of the 15 bytes a pixel it would otherwise write: ico7 at 1080p, one
+    thread, 16.8-17.1 -> 15.5-16.2 ms a raster stage."""
+    return not direct_rgb or visibility_pass
+
+
 # Rows of a part's `own` scratch (raster_rows): the three corners' values, then the plane's value
 # at the top vertex, d/dx and d/dy; the two rows left over keep the next part's rows a cache line away.
 SCRATCH_ROWS = 8
@@ -127,7 +136,8 @@ def raster_rows(row_lo, row_hi, bin_tris, bin_lo, bin_hi, screen, fixed, extra_s
     same bits either way.
     depth: (H, W) float64, set to +inf and then the depth of the visible surface; tri_id: (H, W)
     int32, set to -1 and then the draw-list index of the visible triangle (each band initialises
-    its own rows: no separate pass over the frame); gbuf: (H, C, W) float64, C = channels.shape[1], a
+    its own rows: no separate pass over the frame), unless writes_triangle_ids() says it is not
+    needed (then untouched); gbuf: (H, C, W) float64, C = channels.shape[1], a
     multiple of 3 (what the pipeline interpolates is 3-vectors; any C when direct_rgb, unused), gets
     the interpolated channels of the visible triangle, one row of W values per channel (planar: the
     shade stage reads a run of pixels at unit stride), untouched where tri_id is -1. Row r of the
@@ -152,10 +162,12 @@ def raster_rows(row_lo, row_hi, bin_tris, bin_lo, bin_hi, screen, fixed, extra_s
     bg0 = quantize_value(background[0])
     bg1 = quantize_value(background[1])
     bg2 = quantize_value(background[2])
+    write_ids = writes_triangle_ids(direct_rgb, visibility_pass)
     for row in range(row_lo, row_hi):
         for i in range(width):
             depth[row, i] = np.inf
-            tri_id[row, i] = -1
+            if write_ids:
+                tri_id[row, i] = -1
             if direct_rgb:
                 rgb_8bit[row, i, 0] = bg0
                 rgb_8bit[row, i, 1] = bg1
@@ -297,7 +309,6 @@ def raster_rows(row_lo, row_hi, bin_tris, bin_lo, bin_hi, screen, fixed, extra_s
                         for i in range(i0, i1):
                             if z < depth[row, i] and z <= 1.0:
                                 depth[row, i] = z
-                                tri_id[row, i] = t
                                 w = 1.0 / iw
                                 rgb_8bit[row, i, 0] = quantize_value(c0 * w)
                                 rgb_8bit[row, i, 1] = quantize_value(c1 * w)
