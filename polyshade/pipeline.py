@@ -338,17 +338,17 @@ def _render(mesh, scene, aovs, quantized):
     # Gouraud into the 8-bit framebuffer: the interpolated channels are the finished colour, so the
     # edge walker writes the pixels itself and no G-buffer is needed (nor a shade stage).
     direct = quantized and mode == "gouraud" and layout.copy_from == 0 and n_channels == 3
-    depth = np.empty((height, width))
+    depth = scratch.take_output("depth", (height, width))
     tri_id = scratch.take("tri_id", (height, width), np.int32)
     gbuf = scratch.take("gbuf", (height, 0 if direct or banded else n_channels, width))
     counters = np.zeros((n_bands, 2), np.int64)
     if quantized:
-        intensity, image = np.empty((1, 1, 3)), np.empty((height, width, 3), np.uint8)
+        intensity, image = np.empty((1, 1, 3)), scratch.take_output("image", (height, width, 3), np.uint8)
     else:
-        intensity, image = np.empty((height, width, 3)), np.empty((1, 1, 3), np.uint8)
+        intensity, image = scratch.take_output("intensity", (height, width, 3)), np.empty((1, 1, 3), np.uint8)
     background = np.asarray(scene.background, dtype=np.float64)
-    normal = np.empty((height, width, 3)) if "normal" in aovs else None
-    coverage = np.empty((height, width), bool)
+    normal = scratch.take_output("normal", (height, width, 3)) if "normal" in aovs else None
+    coverage = scratch.take_output("coverage", (height, width), bool)
     if banded:
         # The raster stage's time then includes the lighting (the shade stage's work for Phong).
         bands.draw_phong(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels,

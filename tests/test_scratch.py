@@ -1,5 +1,6 @@
 """polyshade.scratch: the work arrays render_frame keeps between frames, and that keeping them
 changes no bit of any frame."""
+import sys
 import threading
 
 import numpy as np
@@ -82,13 +83,20 @@ def test_release_drops_every_buffer():
 # render_frame with its buffers kept
 
 
+def _free_output_buffers():
+    """The kept output buffers nothing references (what take_output may hand out next)."""
+    return [ring[i] for ring in scratch._pools()[2].values() for i in range(len(ring))
+            if sys.getrefcount(ring[i]) == 2]  # the ring's reference and the argument's: nothing else
+
+
 def _poison_every_buffer(seed):
-    """Fill every kept work array with random bytes (NaNs, huge ints, negative ids): a frame that
-    read anything a previous frame left would change."""
+    """Fill every kept work array and every free output buffer with random bytes (NaNs, huge ints,
+    negative ids): a frame that read anything a previous frame left would change."""
     rng = np.random.default_rng(seed)
-    arrays, _ranges = scratch._pools()  # the ranges' contents are part of their contract: not poisoned
-    assert arrays
-    for buffer in arrays.values():
+    arrays = scratch._pools()[0]  # the ranges' contents are part of their contract: not poisoned
+    outputs = _free_output_buffers()
+    assert arrays and outputs
+    for buffer in list(arrays.values()) + outputs:
         raw = buffer.view(np.uint8)
         raw[:] = rng.integers(0, 256, raw.size, dtype=np.uint8)
 
@@ -115,36 +123,64 @@ CASES = [
 ]
 
 
+OUTPUTS = ("intensity", "image", "coverage", "depth", "normal")
+
+
 @pytest.mark.parametrize("output", ["float", "uint8"])
 @pytest.mark.parametrize("mode, mesh, keys", CASES, ids=[f"{m}-{i}" for i, (m, _, _) in enumerate(CASES)])
-def test_a_frame_does_not_depend_on_what_earlier_frames_left_in_the_buffers(mode, mesh, keys, output):
+def test_a_frame_does_not_depend_on_what_earlier_frames_left_in_the_buffers(mode, mesh, keys, output,
+                                                                           every_part_split):
     scene = load_scene({"mode": mode, "width": 67, "height": 45, **keys})
-    first = render_frame(mesh, scene, aovs=("normal",), output=output)
+    first = render_frame(mesh, scene, aovs=("normal",), output=output, threads=2)
+    assert first.stats["raster_bands"] >= 2
+    expected = {name: None if getattr(first, name) is None else getattr(first, name).copy() for name in OUTPUTS}
+    stats = first.stats
+    assert first.coverage.any()
+    del first  # its arrays' buffers are free to be reused
     # Another mesh, size and mode in between, then every buffer filled with garbage.
     render_frame(TORUS, load_scene({"mode": "phong", "width": 90, "height": 31, "cull": "none"}), output=output)
     _poison_every_buffer(len(keys))
-    again = render_frame(mesh, scene, aovs=("normal",), output=output)
-    for name in ("intensity", "image", "coverage", "depth", "normal"):
-        a, b = getattr(first, name), getattr(again, name)
+    again = render_frame(mesh, scene, aovs=("normal",), output=output, threads=2)
+    for name in OUTPUTS:
+        a, b = expected[name], getattr(again, name)
         assert (a is None) == (b is None)
         if a is not None:
             assert np.array_equal(a, b, equal_nan=True), name
-    assert first.coverage.any()
-    assert first.stats == {**again.stats, "seconds": first.stats["seconds"]}
-    assert first.stats["clip_pieces"] > 0 if mesh is FLOOR else first.stats["clipped"] == 0
+    assert stats == {**again.stats, "seconds": stats["seconds"]}
+    assert stats["clip_pieces"] > 0 if mesh is FLOOR else stats["clipped"] == 0
+    # The poisoned buffers were the ones reused: the outputs are views of kept buffers.
+    kept = [b for ring in scratch._pools()[2].values() for b in ring]
+    assert all(any(np.shares_memory(getattr(again, name), b) for b in kept)
+               for name in OUTPUTS if getattr(again, name) is not None)
 
 
-def test_a_frame_never_hands_out_a_kept_buffer():
+def test_a_frame_the_caller_keeps_is_never_written_to():
     scene = load_scene({"mode": "gouraud", "width": 64, "height": 48})
-    frames = [render_frame(SPHERE, scene, aovs=("normal",), output=output) for output in ("float", "uint8")]
-    kept = [buffer for buffers in scratch._pools() for buffer in buffers.values()]
-    assert kept
-    for frame in frames:
-        for name in ("intensity", "image", "coverage", "depth", "normal"):
-            array = getattr(frame, name)
-            if array is not None:
-                assert not any(np.shares_memory(array, buffer) for buffer in kept), name
-    # ... and the frame it returned earlier is not overwritten by the next one.
-    before = frames[0].intensity.copy()
-    render_frame(TORUS, load_scene({"mode": "gouraud", "width": 64, "height": 48}))
-    assert np.array_equal(frames[0].intensity, before)
+    other = load_scene({"mode": "phong", "width": 64, "height": 48})
+    kept = [render_frame(SPHERE, scene, aovs=("normal",), output=output) for output in ("float", "uint8")]
+    copies = [{name: getattr(f, name).copy() for name in OUTPUTS if getattr(f, name) is not None} for f in kept]
+    view = render_frame(SPHERE, scene).depth[10:20]  # only a view of this frame's depth survives
+    view_copy = view.copy()
+    later = [render_frame(TORUS, other, aovs=("normal",), output=output) for output in ("float", "uint8", "float")]
+    for frame, saved in zip(kept, copies):
+        for name, values in saved.items():
+            assert np.array_equal(getattr(frame, name), values), name
+    assert np.array_equal(view, view_copy)
+    # No two live frames share memory.
+    live = [getattr(f, n) for f in kept + later for n in OUTPUTS if getattr(f, n) is not None] + [view]
+    for i, a in enumerate(live):
+        assert not any(np.shares_memory(a, b) for b in live[i + 1:])
+
+
+def test_a_dropped_frame_s_memory_is_reused():
+    scene = load_scene({"mode": "gouraud", "width": 64, "height": 48})
+    first = render_frame(SPHERE, scene, output="uint8")
+    address = first.image.__array_interface__["data"][0]
+    del first
+    assert render_frame(SPHERE, scene, output="uint8").image.__array_interface__["data"][0] == address
+    held = render_frame(SPHERE, scene, output="uint8")  # kept while the next one renders
+    following = render_frame(SPHERE, scene, output="uint8")
+    assert not np.shares_memory(held.image, following.image)
+    del held
+    assert render_frame(SPHERE, scene, output="uint8").image.__array_interface__["data"][0] != \
+        following.image.__array_interface__["data"][0]
