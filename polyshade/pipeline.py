@@ -295,8 +295,8 @@ def _render(mesh, scene, aovs, quantized):
     # are culled).
     used_vertices = scratch.take("used_vertices", n_vertices, np.uint8) if mode == "gouraud" else EVERY_POINT
     n_back_drawn = clip_kernels.build_draw_list(triangles, status, facing, face_rows, height, piece_count, pieces,
-                                                n_vertices, draw_tris, draw_face, draw_facing, draw_rows,
-                                                used_vertices)
+                                                n_vertices, chunk_counts, draw_tris, draw_face, draw_facing,
+                                                draw_rows, used_vertices)
     timer.lap("clip_cull")
 
     # Per-vertex channels the mode interpolates (layout: see _ChannelLayout).

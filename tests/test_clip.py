@@ -1,6 +1,8 @@
 """Near-plane and guard-band clipping, checked against an exact ray-cast of the triangle."""
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from polyshade.camera import pixel_rays, view_projection
 from polyshade.kernels.lighting import EVERY_POINT, illuminate_points, material_color, pack_lighting
@@ -157,3 +159,62 @@ def test_screen_space_interpolation_stays_linear_across_the_original_triangle():
     # And perspective-correct interpolation of the same scene differs (the test can tell them apart).
     perspective = render_frame(mesh, scene.with_overrides(perspective_correct=True))
     assert (np.abs(perspective.intensity - expected) > 10 * tolerance)[covered].mean() > 0.5
+
+
+@settings(deadline=None, max_examples=60)
+@given(seed=st.integers(0, 2 ** 32 - 1), n_faces=st.integers(1, 80), n_chunks=st.integers(1, 5),
+       threads=st.sampled_from([1, 2, 3]))
+def test_the_draw_list_is_the_serial_file_order_list_for_any_split(seed, n_faces, n_chunks, threads):
+    """build_draw_list writes its chunks in parallel at offsets known beforehand: the list must be
+    the one a serial walk in file order writes, for any number of chunks and threads."""
+    from polyshade import workers
+    from polyshade.kernels import clip as clip_kernels
+
+    rng = np.random.default_rng(seed)
+    n_vertices, height = 50, 37
+    triangles = rng.integers(0, n_vertices, (n_faces, 3)).astype(np.int32)
+    status = rng.choice([clip_kernels.ST_DRAW, clip_kernels.ST_CLIP, clip_kernels.ST_BACK, clip_kernels.ST_OUTSIDE],
+                        n_faces).astype(np.int8)
+    facing = rng.choice([-1, 1], n_faces).astype(np.int8)
+    face_rows = np.sort(rng.integers(0, height, (n_faces, 2)), axis=1).astype(np.int32)
+    n_clip = int((status == clip_kernels.ST_CLIP).sum())
+    piece_count = rng.integers(0, 4, n_clip).astype(np.int64)
+    pieces = rng.integers(0, 9, (int(piece_count.sum()), 3)).astype(np.int64)
+    chunk_counts = np.zeros((n_chunks, clip_kernels.COUNT_STRIDE), np.int64)
+    for c in range(n_chunks):
+        for f in range(c * n_faces // n_chunks, (c + 1) * n_faces // n_chunks):
+            chunk_counts[c, status[f]] += 1
+    expected_tris, expected_face, expected_rows, used = [], [], [], np.zeros(n_vertices, np.uint8)
+    piece, clipped = 0, 0
+    for f in range(n_faces):
+        if status[f] == clip_kernels.ST_DRAW:
+            rows = [(list(triangles[f]), list(face_rows[f]))]
+        elif status[f] == clip_kernels.ST_CLIP:
+            rows = [(list(pieces[p] + n_vertices), [0, height]) for p in range(piece, piece + piece_count[clipped])]
+            piece += piece_count[clipped]
+            clipped += 1
+        else:
+            continue
+        used[triangles[f]] = 1
+        for tri, face_row in rows:
+            expected_tris.append(tri), expected_face.append(f), expected_rows.append(face_row)
+    n_draw = len(expected_tris)
+    draw_tris = np.full((n_draw, 3), -7, np.int32)
+    draw_face = np.full(n_draw, -7, np.int32)
+    draw_facing = np.zeros(n_draw, np.int8)
+    draw_rows = np.full((n_draw, 2), -7, np.int32)
+    used_vertices = np.full(n_vertices, 9, np.uint8)
+    min_faces, clip_kernels.MIN_FACES_PER_PART = clip_kernels.MIN_FACES_PER_PART, 1  # a part for every chunk
+    try:
+        with workers.threads(threads):
+            n_back = clip_kernels.build_draw_list(triangles, status, facing, face_rows, height, piece_count, pieces,
+                                                  n_vertices, chunk_counts, draw_tris, draw_face, draw_facing,
+                                                  draw_rows, used_vertices)
+    finally:
+        clip_kernels.MIN_FACES_PER_PART = min_faces
+    assert draw_tris.tolist() == [[int(v) for v in t] for t in expected_tris]
+    assert draw_face.tolist() == expected_face
+    assert draw_facing.tolist() == [int(facing[f]) for f in expected_face]
+    assert draw_rows.tolist() == [[int(v) for v in r] for r in expected_rows]
+    assert np.array_equal(used_vertices, used)
+    assert n_back == int(sum(facing[f] < 0 for f in expected_face))

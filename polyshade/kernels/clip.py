@@ -75,7 +75,13 @@ def project_vertices_part(part, n_parts, positions, view_projection, width, heig
     """
     m = view_projection
     k = positions.shape[0]
-    for v in range(part * k // n_parts, (part + 1) * k // n_parts):
+    # This part's vertices as views indexed from 0: LLVM then knows no index is negative and drops
+    # the negative-index fix-up of every load and store.
+    first = part * k // n_parts
+    end = (part + 1) * k // n_parts
+    positions, clip, screen, fixed, outcode = (positions[first:end], clip[first:end], screen[first:end],
+                                               fixed[first:end], outcode[first:end])
+    for v in range(positions.shape[0]):
         px = positions[v, 0]
         py = positions[v, 1]
         pz = positions[v, 2]
@@ -191,11 +197,16 @@ def classify_triangles_part(part, n_parts, clip, screen, fixed, outcode, triangl
         box_col1 = 0
         box_row0 = height
         box_row1 = 0
-        for f in range(chunk * m // n_chunks, (chunk + 1) * m // n_chunks):
-            a = triangles[f, 0]
-            b = triangles[f, 1]
-            c = triangles[f, 2]
-            facing[f] = 1
+        # The chunk's faces as views indexed from 0 (see build_draw_list_part).
+        first = chunk * m // n_chunks
+        end = (chunk + 1) * m // n_chunks
+        tris, rows = triangles[first:end], face_rows[first:end]
+        chunk_status, chunk_facing = status[first:end], facing[first:end]
+        for f in range(chunk_status.shape[0]):
+            a = tris[f, 0]
+            b = tris[f, 1]
+            c = tris[f, 2]
+            chunk_facing[f] = 1
             code_a = outcode[a]
             code_b = outcode[b]
             code_c = outcode[c]
@@ -207,7 +218,7 @@ def classify_triangles_part(part, n_parts, clip, screen, fixed, outcode, triangl
                     s = ST_EDGE_ON
                 else:
                     if det < 0.0:
-                        facing[f] = -1
+                        chunk_facing[f] = -1
                     s = ST_BACK if det < 0.0 and cull_back else ST_CLIP
             else:
                 xa = fixed[a, 0]
@@ -220,11 +231,11 @@ def classify_triangles_part(part, n_parts, clip, screen, fixed, outcode, triangl
                 if area2 == 0:
                     s = ST_EDGE_ON
                 elif area2 > 0 and cull_back:
-                    facing[f] = -1
+                    chunk_facing[f] = -1
                     s = ST_BACK
                 else:
                     if area2 > 0:
-                        facing[f] = -1
+                        chunk_facing[f] = -1
                     # Reject a triangle whose bounding box holds no pixel centre inside the image.
                     col0 = max(ceil_div(min(xa, min(xb, xc)) - HALF, SUBPIXEL), 0)
                     col1 = min(ceil_div(max(xa, max(xb, xc)) - HALF, SUBPIXEL), width)
@@ -234,15 +245,15 @@ def classify_triangles_part(part, n_parts, clip, screen, fixed, outcode, triangl
                         s = ST_NO_PIXEL
                     else:
                         s = ST_DRAW
-                        face_rows[f, 0] = row0
-                        face_rows[f, 1] = row1
+                        rows[f, 0] = row0
+                        rows[f, 1] = row1
                         area += abs(area2)
                         depth_sum += screen[a, 2]
                         box_col0 = min(box_col0, col0)
                         box_col1 = max(box_col1, col1)
                         box_row0 = min(box_row0, row0)
                         box_row1 = max(box_row1, row1)
-            status[f] = s
+            chunk_status[f] = s
             chunk_counts[chunk, s] += 1
         chunk_extent[chunk, EXTENT_AREA] = area / (2.0 * SUBPIXEL * SUBPIXEL)
         chunk_extent[chunk, EXTENT_COL0] = box_col0
@@ -426,63 +437,104 @@ def clip_triangles(clip, triangles, faces, perspective, width, height, gx, gy,
     return n_extra, n_pieces
 
 
-# Serial: a few stores per triangle (a few ms for a million), while a parallel kernel costs about 1.5 s
-# more to compile on the first run (issue 8's cold-start budget).
-@njit(cache=True)
-def build_draw_list(triangles, status, facing, face_rows, height, piece_count, pieces, n_mesh_vertices, draw_tris,
-                    draw_face, draw_facing, draw_rows, used_vertices):
+def build_draw_list(triangles, status, facing, face_rows, height, piece_count, pieces, n_mesh_vertices, chunk_counts,
+                    draw_tris, draw_face, draw_facing, draw_rows, used_vertices):
     """Write the draw list in file order: each drawn face once, each clipped face as its pieces.
 
     piece_count / pieces: clip_triangles' output for the clipped faces in file order (their pieces
     are consecutive rows of `pieces`). Piece vertex indices are shifted by n_mesh_vertices so that
-    draw_tris indexes [mesh vertices | extra vertices]. draw_tris (T, 3), draw_face (T,),
-    draw_facing (T,), draw_rows (T, 2): outputs, T = drawn faces + pieces; draw_rows is a row range
-    [first, end) the triangle stays within: classify_triangles' face_rows for a drawn face, the whole
-    image [0, height) for a piece. used_vertices: (k,) uint8, set to 1 for every
-    mesh vertex a drawn or clipped face uses (what per-vertex lighting must cover), or a
-    0-length array to skip that. Returns how many draw triangles are back faces.
+    draw_tris indexes [mesh vertices | extra vertices]. chunk_counts: classify_triangles' per-chunk
+    status counts, from which each chunk's place in the list is known beforehand, so that the
+    chunks are written in parallel (build_draw_list_part) into the same list for any thread count.
+    draw_tris (T, 3), draw_face (T,), draw_facing (T,), draw_rows (T, 2): outputs, T = drawn
+    faces + pieces; draw_rows is a row range [first, end) the triangle stays within:
+    classify_triangles' face_rows for a drawn face, the whole image [0, height) for a piece.
+    used_vertices: (k,) uint8, set to 1 for every mesh vertex a drawn or clipped face uses (what
+    per-vertex lighting must cover), or a 0-length array to skip that. Returns how many draw
+    triangles are back faces.
     """
+    n_chunks = chunk_counts.shape[0]
+    clips = chunk_counts[:, ST_CLIP]
+    clip_start = np.zeros(n_chunks + 1, np.int64)
+    np.cumsum(clips, out=clip_start[1:])
+    piece_end = np.zeros(piece_count.shape[0] + 1, np.int64)
+    np.cumsum(piece_count, out=piece_end[1:])
+    chunk_piece = piece_end[clip_start]  # first piece row of each chunk's first clipped face
+    slot_start = np.zeros(n_chunks + 1, np.int64)
+    np.cumsum(chunk_counts[:, ST_DRAW] + np.diff(chunk_piece), out=slot_start[1:])
+    if used_vertices.shape[0] > 0:
+        used_vertices.fill(0)
+    chunk_back = np.zeros(n_chunks, np.int64)
+    run_parts(build_draw_list_part, min(n_chunks, parts_for(triangles.shape[0], MIN_FACES_PER_PART)), n_chunks,
+              slot_start, clip_start, chunk_piece, triangles, status, facing, face_rows, height, piece_count, pieces,
+              n_mesh_vertices, draw_tris, draw_face, draw_facing, draw_rows, used_vertices, chunk_back)
+    return int(chunk_back.sum())
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def build_draw_list_part(part, n_parts, n_chunks, slot_start, clip_start, chunk_piece, triangles, status, facing,
+                         face_rows, height, piece_count, pieces, n_mesh_vertices, draw_tris, draw_face, draw_facing,
+                         draw_rows, used_vertices, chunk_back):
+    """build_draw_list's chunks [part * n_chunks // n_parts, (part + 1) * n_chunks // n_parts), the
+    faces split into chunks as classify_triangles_part splits them. Chunk c writes the list from
+    slot_start[c], its clipped faces are clip_start[c], ... of piece_count, their pieces start at
+    row chunk_piece[c] of `pieces`; chunk_back[c] gets its back-facing count. Chunks that share a
+    vertex both store 1 into used_vertices (already zeroed): the same byte, the same value."""
     mark = used_vertices.shape[0] > 0
-    if mark:
-        used_vertices[:] = 0
-    slot = 0
-    clipped = 0
-    piece = 0
-    n_back = 0
-    for f in range(triangles.shape[0]):
-        s = status[f]
-        if s == ST_DRAW:
-            draw_tris[slot, 0] = triangles[f, 0]
-            draw_tris[slot, 1] = triangles[f, 1]
-            draw_tris[slot, 2] = triangles[f, 2]
-            draw_face[slot] = f
-            draw_facing[slot] = facing[f]
-            draw_rows[slot, 0] = face_rows[f, 0]
-            draw_rows[slot, 1] = face_rows[f, 1]
-            slot += 1
-            if facing[f] < 0:
-                n_back += 1
-        elif s == ST_CLIP:
-            for p in range(piece, piece + piece_count[clipped]):
-                draw_tris[slot, 0] = pieces[p, 0] + n_mesh_vertices
-                draw_tris[slot, 1] = pieces[p, 1] + n_mesh_vertices
-                draw_tris[slot, 2] = pieces[p, 2] + n_mesh_vertices
-                draw_face[slot] = f
-                draw_facing[slot] = facing[f]
-                draw_rows[slot, 0] = 0
-                draw_rows[slot, 1] = height
+    m = triangles.shape[0]
+    for chunk in range(part * n_chunks // n_parts, (part + 1) * n_chunks // n_parts):
+        # The chunk's part of every array as a view indexed from 0: LLVM then knows each index is
+        # not negative and drops the negative-index fix-up of every load and store (with the
+        # chunk's face range as loop bounds instead: 2.8-2.9 against 2.2 ms for ico8's 1.3M faces
+        # on one thread).
+        first = chunk * m // n_chunks
+        end = (chunk + 1) * m // n_chunks
+        tris, rows = triangles[first:end], face_rows[first:end]
+        stat, face_facing = status[first:end], facing[first:end]
+        out_tris = draw_tris[slot_start[chunk]:]
+        out_face = draw_face[slot_start[chunk]:]
+        out_facing = draw_facing[slot_start[chunk]:]
+        out_rows = draw_rows[slot_start[chunk]:]
+        counts = piece_count[clip_start[chunk]:]
+        chunk_pieces = pieces[chunk_piece[chunk]:]
+        slot = 0
+        clipped = 0
+        piece = 0
+        n_back = 0
+        for i in range(stat.shape[0]):
+            s = stat[i]
+            if s == ST_DRAW:
+                out_tris[slot, 0] = tris[i, 0]
+                out_tris[slot, 1] = tris[i, 1]
+                out_tris[slot, 2] = tris[i, 2]
+                out_face[slot] = first + i
+                out_facing[slot] = face_facing[i]
+                out_rows[slot, 0] = rows[i, 0]
+                out_rows[slot, 1] = rows[i, 1]
                 slot += 1
-                if facing[f] < 0:
+                if face_facing[i] < 0:
                     n_back += 1
-            piece += piece_count[clipped]
-            clipped += 1
-        else:
-            continue
-        if mark:
-            used_vertices[triangles[f, 0]] = 1
-            used_vertices[triangles[f, 1]] = 1
-            used_vertices[triangles[f, 2]] = 1
-    return n_back
+            elif s == ST_CLIP:
+                for p in range(piece, piece + counts[clipped]):
+                    out_tris[slot, 0] = chunk_pieces[p, 0] + n_mesh_vertices
+                    out_tris[slot, 1] = chunk_pieces[p, 1] + n_mesh_vertices
+                    out_tris[slot, 2] = chunk_pieces[p, 2] + n_mesh_vertices
+                    out_face[slot] = first + i
+                    out_facing[slot] = face_facing[i]
+                    out_rows[slot, 0] = 0
+                    out_rows[slot, 1] = height
+                    slot += 1
+                    if face_facing[i] < 0:
+                        n_back += 1
+                piece += counts[clipped]
+                clipped += 1
+            else:
+                continue
+            if mark:
+                used_vertices[tris[i, 0]] = 1
+                used_vertices[tris[i, 1]] = 1
+                used_vertices[tris[i, 2]] = 1
+        chunk_back[chunk] = n_back
 
 
 @njit(cache=True)
