@@ -18,20 +18,23 @@ from polyshade.primitives import icosphere
 
 
 @settings(max_examples=60, deadline=None)
-@given(height=st.integers(1, 80), n_bands=st.integers(1, 80), data=st.data())
-def test_bins_hold_the_triangles_reaching_each_band_in_draw_order(height, n_bands, data):
+@given(height=st.integers(1, 80), n_bands=st.integers(1, 80), threads=st.sampled_from([1, 2, 3]), data=st.data())
+def test_bins_hold_the_triangles_reaching_each_band_in_draw_order(height, n_bands, threads, data):
+    from polyshade import workers
+
     n_bands = min(n_bands, height)
     n_tris = data.draw(st.integers(0, 40))
     rows = np.array([sorted(data.draw(st.tuples(st.integers(0, height), st.integers(0, height))))
                      for _ in range(n_tris)], np.int32).reshape(-1, 2)
     if n_tris and data.draw(st.booleans()):
         rows[0] = (rows[0, 1], rows[0, 1])   # a triangle with no rows reaches no band
-    bin_start, row_band = np.empty(n_bands + 1, np.int64), np.empty(height, np.int32)
-    bands.bin_triangles(rows, height, n_bands, bin_start, row_band, np.zeros(0, np.int32))
-    counted = bin_start.copy()
-    bin_tris = np.empty(bin_start[n_bands], np.int32)
-    bands.bin_triangles(rows, height, n_bands, bin_start, row_band, bin_tris)
-    assert np.array_equal(bin_start, counted)   # the fill leaves the starts as the count made them
+    min_part, bands.MIN_TRIANGLES_PER_BIN_PART = bands.MIN_TRIANGLES_PER_BIN_PART, 1  # parts of any size
+    try:
+        with workers.threads(threads):
+            bin_start, bin_tris = bands.bin_triangles(rows, height, n_bands)
+    finally:
+        bands.MIN_TRIANGLES_PER_BIN_PART = min_part
+    assert bin_start[0] == 0 and bin_start[n_bands] == bin_tris.shape[0]
     for b in range(n_bands):
         lo, hi = b * height // n_bands, (b + 1) * height // n_bands
         expected = [t for t in range(n_tris) if rows[t, 0] < rows[t, 1] and rows[t, 0] < hi and rows[t, 1] > lo]

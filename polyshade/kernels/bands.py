@@ -22,7 +22,7 @@ import numpy as np
 from .jit import njit
 
 from .. import scratch
-from ..workers import current_threads, run_parts
+from ..workers import current_threads, parts_for, run_parts
 from .edgewalk import SCRATCH_ROWS, raster_rows, writes_triangle_ids
 from .lighting import COLUMNS, W_ROWS
 from .shade import phong_rows
@@ -40,42 +40,64 @@ def rows_per_band(width, n_channels):
     return max(1, BAND_BYTES // (width * (12 + 8 * n_channels)))
 
 
-@njit(cache=True, nogil=True)
-def bin_triangles(draw_rows, height, n_bands, bin_start, row_band, bin_tris):
-    """Bin the draw list by band: bin_tris[bin_start[b]:bin_start[b + 1]] = the draw-list indices of
-    the triangles whose rows [draw_rows[t, 0], draw_rows[t, 1]) reach band b, in draw order.
+def bin_triangles(draw_rows, height, n_bands):
+    """Bin the draw list by band: (bin_start (n_bands + 1,) int64, bin_tris int32) such that
+    bin_tris[bin_start[b]:bin_start[b + 1]] are the draw-list indices of the triangles whose rows
+    [draw_rows[t, 0], draw_rows[t, 1]) reach band b, in draw order (scratch arrays: valid until
+    the next frame).
 
-    Called twice (one kernel to compile, not two): with bin_tris of length 0 it fills bin_start
-    ((n_bands + 1,) int64), whose last entry is then the length bin_tris needs; with that bin_tris
-    (int32) it fills bin_tris. row_band: (height,) int32, overwritten with each row's band (a
-    lookup: two divisions a triangle made binning ico8's 400,000 drawn faces 3 ms a pass).
+    A counting sort in parallel (bin_triangles_part): each part counts its slice of the draw list
+    per band, the counts give every (part, band) its place, and each part then writes its
+    triangles there, so the bins are the same for any number of parts. Serial, the two passes
+    took ico8's 400,000 drawn faces 3.8 ms a frame.
+    """
+    n_tris = draw_rows.shape[0]
+    n_parts = parts_for(n_tris, MIN_TRIANGLES_PER_BIN_PART)
+    bounds = np.arange(n_bands + 1, dtype=np.int64) * height // n_bands
+    row_band = scratch.take("row_band", height, np.int32)
+    row_band[:] = np.repeat(np.arange(n_bands, dtype=np.int32), np.diff(bounds))
+    counts = scratch.take("bin_counts", (n_parts, n_bands), np.int64)
+    run_parts(bin_triangles_part, n_parts, draw_rows, row_band, counts, _NO_FACES)
+    bin_start = scratch.take("bin_start", n_bands + 1, np.int64)
+    bin_start[0] = 0
+    np.cumsum(counts.sum(axis=0), out=bin_start[1:])
+    # Part p's triangles of band b go after band b's start and the earlier parts' triangles.
+    cursors = scratch.take("bin_cursors", (n_parts, n_bands), np.int64)
+    cursors[:] = bin_start[:-1] + np.cumsum(counts, axis=0) - counts
+    bin_tris = scratch.take("bin_tris", bin_start[n_bands], np.int32)
+    run_parts(bin_triangles_part, n_parts, draw_rows, row_band, cursors, bin_tris)
+    return bin_start, bin_tris
+
+
+MIN_TRIANGLES_PER_BIN_PART = 32768
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def bin_triangles_part(part, n_parts, draw_rows, row_band, per_band, bin_tris):
+    """bin_triangles' pass over draw-list triangles [part * T // n_parts, (part + 1) * T // n_parts).
+
+    One kernel for both passes (one to compile): with bin_tris of length 0, per_band[part] gets how
+    many of them reach each band; else per_band[part, b] is the cursor where the next of them in
+    band b goes (advanced past them). row_band: (height,) int32, each row's band (a lookup: two
+    divisions a triangle made a pass over ico8's 400,000 drawn faces 3 ms).
     """
     counting = bin_tris.shape[0] == 0
-    for b in range(n_bands):
-        for row in range(b * height // n_bands, (b + 1) * height // n_bands):
-            row_band[row] = b
-    # Counting, bin_start[b + 1] counts band b's triangles (then summed into starts); filling,
-    # bin_start[b] is band b's cursor, which ends at band b's end (restored to the starts below).
+    n_tris = draw_rows.shape[0]
+    first = part * n_tris // n_parts
+    rows = draw_rows[first:(part + 1) * n_tris // n_parts]  # indexed from 0: no negative-index fix-ups
+    slots = per_band[part]
     if counting:
-        for b in range(n_bands + 1):
-            bin_start[b] = 0
-    for t in range(draw_rows.shape[0]):
-        first, end = draw_rows[t, 0], draw_rows[t, 1]
-        if first < end:
-            for b in range(row_band[first], row_band[end - 1] + 1):
+        for b in range(slots.shape[0]):
+            slots[b] = 0
+    for t in range(rows.shape[0]):
+        row_first, row_end = rows[t, 0], rows[t, 1]
+        if row_first < row_end:
+            for b in range(row_band[row_first], row_band[row_end - 1] + 1):
                 if counting:
-                    bin_start[b + 1] += 1
+                    slots[b] += 1
                 else:
-                    bin_tris[bin_start[b]] = t
-                    bin_start[b] += 1
-    if counting:
-        for b in range(n_bands):
-            bin_start[b + 1] += bin_start[b]
-    else:
-        # Each band's cursor now sits at its end (the next band's start): shift them back.
-        for b in range(n_bands, 0, -1):
-            bin_start[b] = bin_start[b - 1]
-        bin_start[0] = 0
+                    bin_tris[slots[b]] = first + t
+                    slots[b] += 1
 
 
 def rasterize(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels, extra_channels_back,
@@ -123,11 +145,7 @@ def _draw(screen, fixed, extra_screen, extra_fixed, channels, channels_back, ext
     height, width = depth.shape
     n_parts = min(n_bands, current_threads() if n_parts is None else n_parts)
     if n_bands > n_parts:
-        bin_start = scratch.take("bin_start", n_bands + 1, np.int64)
-        row_band = scratch.take("row_band", height, np.int32)
-        bin_triangles(draw_rows, height, n_bands, bin_start, row_band, _NO_FACES)
-        bin_tris = scratch.take("bin_tris", bin_start[n_bands], np.int32)
-        bin_triangles(draw_rows, height, n_bands, bin_start, row_band, bin_tris)
+        bin_start, bin_tris = bin_triangles(draw_rows, height, n_bands)
         bin_lo, bin_hi = bin_start[:-1], bin_start[1:]
     else:  # one band a part: each walks the whole draw list
         bin_tris = scratch.take_range("every_triangle", draw_tris.shape[0])
