@@ -33,12 +33,12 @@ import numpy as np
 _local = threading.local()
 
 # A buffer grows to the size asked for plus this fraction, so that sizes which creep up from frame
-# to frame (a turntable's draw list) do not reallocate every frame; one more than SHRINK_FACTOR
-# times the size asked for (plus SMALL) is reallocated smaller, so that a big mesh's buffers are not
-# kept for a small one.
+# to frame (a turntable's draw list) do not reallocate every frame. It never shrinks: a thread
+# keeps the buffers of the largest frame it rendered until release(). Reallocating smaller ones
+# for small frames (a buffer over four times the size asked for) made a process that renders big
+# and small meshes in turn fault the big ones in again every time: the accuracy benchmark's
+# round-robin over icospheres 0-7 timed ico7 Phong at 37 ms a frame instead of 26.
 GROWTH = 0.125
-SHRINK_FACTOR = 4
-SMALL = 4096  # elements: a buffer this small is never reallocated smaller
 OUTPUT_BUFFERS = 2
 
 
@@ -53,7 +53,7 @@ def _pools():
 
 def take(name, shape, dtype=np.float64):
     """An uninitialised C-contiguous array of `shape` and `dtype` (as np.empty would give): the
-    calling thread's buffer called `name`, reallocated only when it is too small or far too big.
+    calling thread's buffer called `name`, reallocated only when it is too small.
 
     Its contents are whatever the previous frame left there. Valid until this thread takes `name`
     again; never hand it out of the frame.
@@ -103,8 +103,8 @@ def _normalised(shape, dtype):
 
 
 def _fits(buffer, size, dtype):
-    """Whether `buffer` can serve `size` elements of `dtype` without holding far more than that."""
-    return buffer.dtype == dtype and size <= buffer.size <= SHRINK_FACTOR * size + SMALL
+    """Whether `buffer` can serve `size` elements of `dtype`."""
+    return buffer.dtype == dtype and size <= buffer.size
 
 
 def held_bytes():

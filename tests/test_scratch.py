@@ -38,15 +38,16 @@ def test_the_same_name_reuses_its_memory_and_other_names_do_not_share_it():
     assert not np.shares_memory(a, b)
 
 
-def test_a_buffer_grows_with_slack_and_shrinks_when_far_too_big():
+def test_a_buffer_grows_with_slack_and_never_shrinks():
     first = scratch.take("a", 10_000)
     room = 10_000 + int(10_000 * scratch.GROWTH)
     assert np.shares_memory(first, scratch.take("a", room))  # the slack serves a slightly larger frame
     bigger = scratch.take("a", room + 1)  # beyond the buffer: a new one
     assert not np.shares_memory(first, bigger)
-    much_smaller = scratch.take("a", 100)  # SHRINK_FACTOR x 100 + SMALL is below its size: reallocated
-    assert not np.shares_memory(bigger, much_smaller)
-    assert scratch.held_bytes() < 1000 * 8
+    # A small frame between big ones uses the big buffer: nothing is reallocated either way.
+    assert np.shares_memory(bigger, scratch.take("a", 100))
+    assert np.shares_memory(bigger, scratch.take("a", room + 1))
+    assert scratch.held_bytes() == (room + 1 + int((room + 1) * scratch.GROWTH)) * 8
 
 
 def test_another_dtype_reallocates():
