@@ -120,38 +120,65 @@ def phong_rows(row_lo, row_hi, tri_id, gbuf, gbuf_row0, normal_at, position_at, 
     """
     width = tri_id.shape[1]
     n = COLUMNS
+    bg0 = quantize_value(background[0])
+    bg1 = quantize_value(background[1])
+    bg2 = quantize_value(background[2])
     for row in range(row_lo, row_hi):
         grow = row - gbuf_row0
         i = 0
         while i < width:
             if tri_id[row, i] < 0:
-                _store(quantized, out, out_8bit, row, i, background[0], background[1], background[2])
+                # A run of background pixels, written through views (no negative-index fix-ups) with
+                # the background quantised once.
+                start = i
+                while i < width and tri_id[row, i] < 0:
+                    i += 1
+                if quantized:
+                    pixels = out_8bit[row, start:i]
+                    for j in range(i - start):
+                        pixels[j, 0] = bg0
+                        pixels[j, 1] = bg1
+                        pixels[j, 2] = bg2
+                else:
+                    values = out[row, start:i]
+                    for j in range(i - start):
+                        values[j, 0] = background[0]
+                        values[j, 1] = background[1]
+                        values[j, 2] = background[2]
                 if want_normal:
-                    normal_out[row, i, 0] = 0.0
-                    normal_out[row, i, 1] = 0.0
-                    normal_out[row, i, 2] = 0.0
-                i += 1
+                    normals = normal_out[row, start:i]
+                    for j in range(i - start):
+                        normals[j, 0] = 0.0
+                        normals[j, 1] = 0.0
+                        normals[j, 2] = 0.0
                 continue
             start = i
             while i < width and i - start < n and tri_id[row, i] >= 0:
                 i += 1
             m = i - start
+            # The run's channels as views indexed from 0: with indices LLVM knows are not negative,
+            # the copies and the normalisation have no negative-index fix-ups and vectorise.
+            ids = tri_id[row, start:i]
             # surface_normal() of each pixel: the renormalised normal ...
-            for j in range(m):
-                if normal_at >= 0:
-                    nx = gbuf[grow, normal_at, start + j]
-                    ny = gbuf[grow, normal_at + 1, start + j]
-                    nz = gbuf[grow, normal_at + 2, start + j]
+            if normal_at >= 0:
+                gx = gbuf[grow, normal_at, start:i]
+                gy = gbuf[grow, normal_at + 1, start:i]
+                gz = gbuf[grow, normal_at + 2, start:i]
+                for j in range(m):
+                    nx = gx[j]
+                    ny = gy[j]
+                    nz = gz[j]
                     length = math.sqrt(nx * nx + ny * ny + nz * nz)
-                else:
-                    nx = ny = nz = length = 0.0
-                own[W_NX * n + j] = nx / length
-                own[W_NY * n + j] = ny / length
-                own[W_NZ * n + j] = nz / length
-                own[W_R * n + j] = length  # (W_R is free until the lighting)
+                    own[W_NX * n + j] = nx / length
+                    own[W_NY * n + j] = ny / length
+                    own[W_NZ * n + j] = nz / length
+                    own[W_R * n + j] = length  # (W_R is free until the lighting)
+            else:
+                for j in range(m):
+                    own[W_R * n + j] = 0.0
             # ... the face normal where it is too short, flipped on a back face.
             for j in range(m):
-                t = tri_id[row, start + j]
+                t = ids[j]
                 if own[W_R * n + j] < MIN_NORMAL_LENGTH:
                     f = draw_face[t]
                     own[W_NX * n + j] = face_normals[f, 0]
@@ -162,28 +189,44 @@ def phong_rows(row_lo, row_hi, tri_id, gbuf, gbuf_row0, normal_at, position_at, 
                     own[W_NY * n + j] = -own[W_NY * n + j]
                     own[W_NZ * n + j] = -own[W_NZ * n + j]
             if want_normal:
+                normals = normal_out[row, start:i]
                 for j in range(m):
-                    normal_out[row, start + j, 0] = own[W_NX * n + j]
-                    normal_out[row, start + j, 1] = own[W_NY * n + j]
-                    normal_out[row, start + j, 2] = own[W_NZ * n + j]
+                    normals[j, 0] = own[W_NX * n + j]
+                    normals[j, 1] = own[W_NY * n + j]
+                    normals[j, 2] = own[W_NZ * n + j]
+            px = gbuf[grow, position_at, start:i]
+            py = gbuf[grow, position_at + 1, start:i]
+            pz = gbuf[grow, position_at + 2, start:i]
             for j in range(m):
-                own[W_PX * n + j] = gbuf[grow, position_at, start + j]
-                own[W_PY * n + j] = gbuf[grow, position_at + 1, start + j]
-                own[W_PZ * n + j] = gbuf[grow, position_at + 2, start + j]
+                own[W_PX * n + j] = px[j]
+                own[W_PY * n + j] = py[j]
+                own[W_PZ * n + j] = pz[j]
             if color_at >= 0:
+                cr = gbuf[grow, color_at, start:i]
+                cg = gbuf[grow, color_at + 1, start:i]
+                cb = gbuf[grow, color_at + 2, start:i]
                 for j in range(m):
-                    own[W_CR * n + j] = gbuf[grow, color_at, start + j]
-                    own[W_CG * n + j] = gbuf[grow, color_at + 1, start + j]
-                    own[W_CB * n + j] = gbuf[grow, color_at + 2, start + j]
+                    own[W_CR * n + j] = cr[j]
+                    own[W_CG * n + j] = cg[j]
+                    own[W_CB * n + j] = cb[j]
             else:
                 for j in range(m):
                     own[W_CR * n + j] = colors[0, 0]
                     own[W_CG * n + j] = colors[0, 1]
                     own[W_CB * n + j] = colors[0, 2]
             illuminate_columns(own, m, material, lights)
-            for j in range(m):
-                _store(quantized, out, out_8bit, row, start + j, own[W_R * n + j], own[W_G * n + j],
-                       own[W_B * n + j])
+            if quantized:
+                pixels = out_8bit[row, start:i]
+                for j in range(m):
+                    pixels[j, 0] = quantize_value(own[W_R * n + j])
+                    pixels[j, 1] = quantize_value(own[W_G * n + j])
+                    pixels[j, 2] = quantize_value(own[W_B * n + j])
+            else:
+                values = out[row, start:i]
+                for j in range(m):
+                    values[j, 0] = own[W_R * n + j]
+                    values[j, 1] = own[W_G * n + j]
+                    values[j, 2] = own[W_B * n + j]
 
 
 # _nrt=False: borrow the arrays without reference counting, which in a per-pixel call cost two
