@@ -26,7 +26,10 @@ GIB = 1024 ** 3
 
 
 def _peak_bytes(width, height, mode="phong"):
+    from polyshade import scratch
+
     frame(SPHERE, mode, (64, 64))  # compiled, caches warm
+    scratch.release()  # the render allocates its buffers afresh, as a process's first render does
     tracemalloc.start()
     try:
         frame(SPHERE, mode, (width, height))
