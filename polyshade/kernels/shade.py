@@ -25,21 +25,6 @@ RESOLVE_TABLE = 1      # flat: one colour per draw triangle
 RESOLVE_COPY = 2       # gouraud: the interpolated intensities in the G-buffer
 
 
-# _nrt=False: borrow the arrays without reference counting, which in a per-pixel call cost two
-# atomic operations (docs/architecture.md, 'No array arguments in per-pixel or per-triangle calls').
-@njit(cache=True, _nrt=False)
-def _store(quantized, out, out_8bit, row, i, r, g, b):
-    """Write one pixel: linear intensities to `out`, or SPEC's 8-bit values to `out_8bit`."""
-    if quantized:
-        out_8bit[row, i, 0] = quantize_value(r)
-        out_8bit[row, i, 1] = quantize_value(g)
-        out_8bit[row, i, 2] = quantize_value(b)
-    else:
-        out[row, i, 0] = r
-        out[row, i, 1] = g
-        out[row, i, 2] = b
-
-
 @njit(cache=True)
 def quantize_value(value):
     """SPEC's output rule for one value: floor(clamp(I, 0, 1) * 255 + 0.5); NaN gives 0."""
@@ -82,17 +67,55 @@ def resolve_band(band, n_bands, how, tri_id, gbuf, copy_from, colors, background
     """resolve() of every mode but Phong, rows [band * H // n_bands, (band + 1) * H // n_bands)
     (polyshade.workers.run_parts runs the bands). Arguments as resolve()'s."""
     height, width = tri_id.shape
+    # Rows as views indexed from 0 (no negative-index fix-ups), and the constant colours quantised
+    # once a call rather than three values a pixel.
+    bg0 = quantize_value(background[0])
+    bg1 = quantize_value(background[1])
+    bg2 = quantize_value(background[2])
+    c0 = c1 = c2 = np.uint8(0)
+    if how == RESOLVE_CONSTANT:  # (a table of no drawn triangles has no row 0)
+        c0 = quantize_value(colors[0, 0])
+        c1 = quantize_value(colors[0, 1])
+        c2 = quantize_value(colors[0, 2])
     for row in range(band * height // n_bands, (band + 1) * height // n_bands):
-        for i in range(width):
-            t = tri_id[row, i]
-            if t < 0:
-                _store(quantized, out, out_8bit, row, i, background[0], background[1], background[2])
-            elif how == RESOLVE_COPY:
-                _store(quantized, out, out_8bit, row, i, gbuf[row, copy_from, i], gbuf[row, copy_from + 1, i],
-                       gbuf[row, copy_from + 2, i])
-            else:
-                k = t if how == RESOLVE_TABLE else 0
-                _store(quantized, out, out_8bit, row, i, colors[k, 0], colors[k, 1], colors[k, 2])
+        ids = tri_id[row]
+        if quantized:
+            pixels = out_8bit[row]
+            for i in range(width):
+                t = ids[i]
+                if t < 0:
+                    pixels[i, 0] = bg0
+                    pixels[i, 1] = bg1
+                    pixels[i, 2] = bg2
+                elif how == RESOLVE_COPY:
+                    pixels[i, 0] = quantize_value(gbuf[row, copy_from, i])
+                    pixels[i, 1] = quantize_value(gbuf[row, copy_from + 1, i])
+                    pixels[i, 2] = quantize_value(gbuf[row, copy_from + 2, i])
+                elif how == RESOLVE_TABLE:
+                    pixels[i, 0] = quantize_value(colors[t, 0])
+                    pixels[i, 1] = quantize_value(colors[t, 1])
+                    pixels[i, 2] = quantize_value(colors[t, 2])
+                else:
+                    pixels[i, 0] = c0
+                    pixels[i, 1] = c1
+                    pixels[i, 2] = c2
+        else:
+            values = out[row]
+            for i in range(width):
+                t = ids[i]
+                if t < 0:
+                    values[i, 0] = background[0]
+                    values[i, 1] = background[1]
+                    values[i, 2] = background[2]
+                elif how == RESOLVE_COPY:
+                    values[i, 0] = gbuf[row, copy_from, i]
+                    values[i, 1] = gbuf[row, copy_from + 1, i]
+                    values[i, 2] = gbuf[row, copy_from + 2, i]
+                else:
+                    k = t if how == RESOLVE_TABLE else 0
+                    values[i, 0] = colors[k, 0]
+                    values[i, 1] = colors[k, 1]
+                    values[i, 2] = colors[k, 2]
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
