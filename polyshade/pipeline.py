@@ -415,12 +415,15 @@ def _render(mesh, scene, aovs, quantized):
 def _flat_colors(shading, surface_colors, draw_face, draw_facing, material, lights):
     """(T, 3) intensity of each draw triangle: the model at its face's centroid with the face normal
     (and, with vertex colours, the colour at the centroid: the mean of its corners' colours)."""
-    tris = shading.triangles[draw_face]
-    centroids = np.ascontiguousarray(shading.positions[tris].mean(axis=1))
-    normals = np.ascontiguousarray(shading.face_normals[draw_face] * draw_facing[:, None])
+    n_draw = draw_face.shape[0]
+    centroids = scratch.take("flat_centroids", (n_draw, 3))
+    normals = scratch.take("flat_normals", (n_draw, 3))
+    face_colors = scratch.take("flat_face_colors", (n_draw if surface_colors.shape[0] > 1 else 0, 3))
+    shade_kernels.flat_face_points(shading.positions, shading.triangles, shading.face_normals, surface_colors,
+                                   draw_face, draw_facing, centroids, normals, face_colors)
     if surface_colors.shape[0] > 1:
-        surface_colors = _readonly(np.ascontiguousarray(surface_colors[tris].mean(axis=1)))
-    colors = np.empty((draw_face.shape[0], 3))
+        surface_colors = _readonly(face_colors)
+    colors = scratch.take("flat_colors", (n_draw, 3))
     illuminate_points(_readonly(centroids), _readonly(normals), surface_colors, False, material, lights, False,
                       EVERY_POINT, colors)
     return colors

@@ -333,3 +333,31 @@ def test_gouraud_written_straight_to_8_bits_equals_the_float_path(sphere, monkey
     assert np.array_equal(direct.image, quantize(floats.intensity))
     assert np.array_equal(direct.depth, floats.depth)
     assert np.array_equal(direct.coverage, floats.coverage)  # from depth, or from ids with the visibility pass
+
+
+@pytest.mark.parametrize("threads", [1, 3])
+@pytest.mark.parametrize("with_colors", [False, True])
+def test_flat_face_points_are_numpys_means_bit_for_bit(threads, with_colors, monkeypatch):
+    """Flat mode lights each face at its centroid: the kernel's (a + b + c) / 3 must be the bits
+    numpy's mean(axis=1) gives (the reference the accuracy figures were measured with)."""
+    from polyshade import workers
+    from polyshade.kernels import shade
+
+    monkeypatch.setattr(shade, "MIN_FACES_PER_PART", 1)
+    rng = np.random.default_rng(7)
+    positions = rng.standard_normal((300, 3)) * 10.0 ** rng.uniform(-6, 6, (300, 1))
+    triangles = rng.integers(0, 300, (500, 3)).astype(np.int32)
+    face_normals = rng.standard_normal((500, 3))
+    colors = rng.random((300, 3)) if with_colors else np.ones((1, 3))
+    draw_face = rng.integers(0, 500, 257).astype(np.int32)
+    draw_facing = rng.choice([-1, 1], 257).astype(np.int8)
+    centroids, normals = np.empty((257, 3)), np.empty((257, 3))
+    face_colors = np.full((257 if with_colors else 0, 3), np.nan)
+    with workers.threads(threads):
+        shade.flat_face_points(positions, triangles, face_normals, colors, draw_face, draw_facing, centroids, normals,
+                               face_colors)
+    tris = triangles[draw_face]
+    assert np.array_equal(centroids, positions[tris].mean(axis=1))
+    assert np.array_equal(normals, face_normals[draw_face] * draw_facing[:, None])
+    if with_colors:
+        assert np.array_equal(face_colors, colors[tris].mean(axis=1))
