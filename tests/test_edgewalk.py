@@ -276,4 +276,4 @@ def test_edge_start_is_the_exact_integer_dda_state(xa, ya, xb, rise, row):
     step = SUBPIXEL * (xb - xa)
     expected = (q, q * d - n, step // d, step - (step // d) * d, d)
     assert tuple(int(v) for v in _edge_start(xa, ya, xb, yb, row)) == expected
-    assert tuple(int(v) for v in _edge_start.py_func(xa, ya, xb, yb, row)) == expected
+    assert tuple(int(v) for v in getattr(_edge_start, "py_func", _edge_start)(xa, ya, xb, yb, row)) == expected

@@ -193,7 +193,7 @@ def _draw_part(part, n_parts, n_bands, bin_lo, bin_hi, bin_tris, screen, fixed, 
         want_normal = normal_out is not None
         normal_out = normal_out if want_normal else _NO_NORMALS
         lit_rows = work[part]  # phong_rows' working rows
-    ids_written = writes_triangle_ids.py_func(direct, visibility_pass)
+    ids_written = _python(writes_triangle_ids)(direct, visibility_pass)
     for band in range(part, n_bands, n_parts):
         row_lo = band * height // n_bands
         row_hi = (band + 1) * height // n_bands
@@ -211,6 +211,12 @@ def _draw_part(part, n_parts, n_bands, bin_lo, bin_hi, bin_tris, screen, fixed, 
                 np.greater_equal(tri_id[row_lo:row_hi], 0, out=coverage[row_lo:row_hi])
             else:  # depth is +inf where nothing was drawn, and at most 1 where something was
                 np.less_equal(depth[row_lo:row_hi], 1.0, out=coverage[row_lo:row_hi])
+
+
+def _python(kernel):
+    """The Python function of a kernel, to call from Python without compiling a signature for it (the
+    function itself when NUMBA_DISABLE_JIT=1 left it plain)."""
+    return getattr(kernel, "py_func", kernel)
 
 
 # Placeholders for the arguments a frame does not use.
