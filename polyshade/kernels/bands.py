@@ -48,8 +48,8 @@ def bin_triangles(draw_rows, height, n_bands):
 
     A counting sort in parallel (bin_triangles_part): each part counts its slice of the draw list
     per band, the counts give every (part, band) its place, and each part then writes its
-    triangles there, so the bins are the same for any number of parts. Serial, the two passes
-    took ico8's 400,000 drawn faces 3.8 ms a frame.
+    triangles there, so the bins are the same for any number of parts. ico8's 400,000 drawn faces
+    (60 bands) took 2.5-3.8 ms serially, 1.6 ms on two threads.
     """
     n_tris = draw_rows.shape[0]
     n_parts = parts_for(n_tris, MIN_TRIANGLES_PER_BIN_PART)

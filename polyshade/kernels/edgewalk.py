@@ -72,8 +72,8 @@ def _edge_start(xa, ya, xb, yb, row):
     n = (xa - HALF) * den + (yc - ya) * dx
     # The quotients from a float64 division, then made exact by one integer correction: the
     # float quotient is within far less than 1 of the true one (|q| < 2**20 pixels inside the
-    # guard band, relative error a few 2**-53), and a 64-bit integer division cost 3-4 times as
-    # long, twice an edge.
+    # guard band, relative error a few 2**-53). Against two 64-bit integer divisions an edge, the
+    # raster of ico8 at 1080p took 34.8-35.6 instead of 36.6-37.0 ms on one thread.
     q = np.int64(np.ceil(n / d))
     r = q * d - n
     if r < 0:
@@ -98,8 +98,8 @@ def _edge_start(xa, ya, xb, yb, row):
 def writes_triangle_ids(direct_rgb, visibility_pass):
     """Whether raster_rows fills tri_id: not for Gouraud straight into the framebuffer in one sweep,
     where nothing reads it (the frame's coverage then comes from depth: +inf where nothing was
-    drawn). That is 4 of the 15 bytes a pixel it would otherwise write: ico7 at 1080p, one
-    thread, 16.8-17.1 -> 15.5-16.2 ms a raster stage."""
+    drawn). That is 4 of the 15 bytes a pixel it would otherwise write: raster_rows over ico7's
+    whole 1080p frame on one thread took 15.5-16.2 ms instead of 16.8-17.1."""
     return not direct_rgb or visibility_pass
 
 
