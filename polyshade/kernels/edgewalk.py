@@ -103,6 +103,28 @@ def writes_triangle_ids(direct_rgb, visibility_pass):
     return not direct_rgb or visibility_pass
 
 
+# _nrt=False: borrow the arrays without reference counting (an array argument otherwise costs an
+# atomic increment and decrement a call; docs/architecture.md).
+@njit(cache=True, _nrt=False)
+def _corner_rgb(channels, channels_back, extra_channels, extra_channels_back, n_mesh, v, back):
+    """The three channels of corner v (a mesh vertex below n_mesh, else a clipper's vertex) on the
+    side `back` says."""
+    if v < n_mesh:
+        source = channels_back if back else channels
+        return source[v, 0], source[v, 1], source[v, 2]
+    source = extra_channels_back if back else extra_channels
+    return source[v - n_mesh, 0], source[v - n_mesh, 1], source[v - n_mesh, 2]
+
+
+@njit(cache=True)
+def _plane(at0, at1, at2, ex1, ey1, ex2, ey2, inv_area):
+    """(value at corner 0, d/dx, d/dy) of the plane through three corner values, the corners 1 and
+    2 at (ex1, ey1) and (ex2, ey2) from corner 0, inv_area the inverse of twice the area."""
+    d1 = at1 - at0
+    d2 = at2 - at0
+    return at0, (d1 * ey2 - d2 * ey1) * inv_area, (d2 * ex1 - d1 * ex2) * inv_area
+
+
 # Rows of a part's `own` scratch (raster_rows): the three corners' values, then the plane's value
 # at the top vertex, d/dx and d/dy; the two rows left over keep the next part's rows a cache line away.
 SCRATCH_ROWS = 8
@@ -181,6 +203,11 @@ def raster_rows(row_lo, row_hi, bin_tris, bin_lo, bin_hi, screen, fixed, extra_s
     n_sweeps = 2 if visibility_pass and n_channels else 1
     for k in range(n_sweeps):
         sweep = SWEEP_ALL if n_sweeps == 1 else (SWEEP_DEPTH if k == 0 else SWEEP_CHANNELS)
+        # Gouraud into the framebuffer in one sweep: its three planes are set up in scalars (the
+        # general set-up below goes through the `own` rows, in loops over a channel count LLVM
+        # does not know).
+        rgb_sweep = direct_rgb and sweep == SWEEP_ALL
+        r_at = r_dx = r_dy = g_at = g_dx = g_dy = b_at = b_dx = b_dy = 0.0
         for k_walk in range(bin_lo, bin_hi):
             t = bin_tris[k_walk]
             if draw_rows[t, 0] >= row_hi or draw_rows[t, 1] <= row_lo:
@@ -231,7 +258,12 @@ def raster_rows(row_lo, row_hi, bin_tris, bin_lo, bin_hi, screen, fixed, extra_s
                 w0 = screen[v0, 3] if v0 < n_mesh else extra_screen[v0 - n_mesh, 3]
                 w1 = screen[v1, 3] if v1 < n_mesh else extra_screen[v1 - n_mesh, 3]
                 w2 = screen[v2, 3] if v2 < n_mesh else extra_screen[v2 - n_mesh, 3]
-            if n_channels and sweep != SWEEP_DEPTH:
+            if rgb_sweep:
+                back = draw_facing[t] < 0
+                r0, g0, b0 = _corner_rgb(channels, channels_back, extra_channels, extra_channels_back, n_mesh, v0, back)
+                r1, g1, b1 = _corner_rgb(channels, channels_back, extra_channels, extra_channels_back, n_mesh, v1, back)
+                r2, g2, b2 = _corner_rgb(channels, channels_back, extra_channels, extra_channels_back, n_mesh, v2, back)
+            elif n_channels and sweep != SWEEP_DEPTH:
                 back = draw_facing[t] < 0
                 for corner in range(3):
                     v = v0 if corner == 0 else (v1 if corner == 1 else v2)
@@ -242,22 +274,18 @@ def raster_rows(row_lo, row_hi, bin_tris, bin_lo, bin_hi, screen, fixed, extra_s
                         else:
                             value = extra_channels_back[v - n_mesh, ch] if back else extra_channels[v - n_mesh, ch]
                         vals[corner, ch] = value * inv_w
-            # (value at the top vertex, d/dx, d/dy) of depth, 1/w and each channel (/ w).
-            d1 = z1 - z0
-            d2 = z2 - z0
-            dz_dx = (d1 * ey2 - d2 * ey1) * inv_area
-            dz_dy = (d2 * ex1 - d1 * ex2) * inv_area
-            d1 = w1 - w0
-            d2 = w2 - w0
-            dw_dx = (d1 * ey2 - d2 * ey1) * inv_area
-            dw_dy = (d2 * ex1 - d1 * ex2) * inv_area
-            if n_channels and sweep != SWEEP_DEPTH:
+            # (value at the top vertex, d/dx, d/dy) of depth, 1/w and each channel (/ w): one _plane
+            # for all, so that the RGB sweep's scalars are the general loop's values, bit for bit.
+            _, dz_dx, dz_dy = _plane(z0, z1, z2, ex1, ey1, ex2, ey2, inv_area)
+            _, dw_dx, dw_dy = _plane(w0, w1, w2, ex1, ey1, ex2, ey2, inv_area)
+            if rgb_sweep:
+                r_at, r_dx, r_dy = _plane(r0 * w0, r1 * w1, r2 * w2, ex1, ey1, ex2, ey2, inv_area)
+                g_at, g_dx, g_dy = _plane(g0 * w0, g1 * w1, g2 * w2, ex1, ey1, ex2, ey2, inv_area)
+                b_at, b_dx, b_dy = _plane(b0 * w0, b1 * w1, b2 * w2, ex1, ey1, ex2, ey2, inv_area)
+            elif n_channels and sweep != SWEEP_DEPTH:
                 for q in range(n_channels):
-                    d1 = vals[1, q] - vals[0, q]
-                    d2 = vals[2, q] - vals[0, q]
-                    q0[q] = vals[0, q]
-                    dqdx[q] = (d1 * ey2 - d2 * ey1) * inv_area
-                    dqdy[q] = (d2 * ex1 - d1 * ex2) * inv_area
+                    q0[q], dqdx[q], dqdy[q] = _plane(vals[0, q], vals[1, q], vals[2, q], ex1, ey1, ex2, ey2,
+                                                     inv_area)
 
             row_mid = ceil_div(y1 - HALF, SUBPIXEL)
             # Rows [row_top, row_bottom) between the long edge (l*, top to bottom vertex) and a
@@ -293,17 +321,17 @@ def raster_rows(row_lo, row_hi, bin_tris, bin_lo, bin_hi, screen, fixed, extra_s
                                 span_w[i - i0] = 1.0 / iw
                                 passed += 1
                             iw += dw_dx
-                    elif direct_rgb and sweep == SWEEP_ALL:
+                    elif rgb_sweep:
                         # Gouraud into the framebuffer: three channels fit in registers beside depth
                         # and 1/w, so one loop tests, interpolates and stores (the same values, stepped
                         # the same way, as the two loops below; 9% less raster time on ico7 at 1080p).
                         band_covered += i1 - i0
-                        c0 = q0[0] + dqdx[0] * px + dqdy[0] * py
-                        c1 = q0[1] + dqdx[1] * px + dqdy[1] * py
-                        c2 = q0[2] + dqdx[2] * px + dqdy[2] * py
-                        d0 = dqdx[0]
-                        d1 = dqdx[1]
-                        d2 = dqdx[2]
+                        c0 = r_at + r_dx * px + r_dy * py
+                        c1 = g_at + g_dx * px + g_dy * py
+                        c2 = b_at + b_dx * px + b_dy * py
+                        d0 = r_dx
+                        d1 = g_dx
+                        d2 = b_dx
                         dz = dz_dx
                         diw = dw_dx
                         for i in range(i0, i1):
