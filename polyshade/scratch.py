@@ -15,7 +15,8 @@ Two kinds:
 - take_output(): the arrays a Frame hands out (depth, coverage, the image). A buffer is reused only
   when nothing outside this module references it any more (no Frame, no view of it is alive), so a
   frame the caller keeps is never written to; up to OUTPUT_BUFFERS of them a name, so that a
-  caller keeping the last frame while it renders the next still reuses memory. Fresh ones cost
+  caller keeping the last two frames while it renders the next (the thread benchmark keeps one of
+  each thread count to compare their images) still reuses memory. Fresh ones cost
   most at large sizes: glibc maps every block over 32 MB afresh, so at 3840x2160 the 66 MB depth
   buffer was mapped and zeroed in every frame (ico6 Gouraud, one thread: 59-61 -> 50-52 ms a
   frame with the buffers reused; at 1080p no difference was measured).
@@ -39,7 +40,11 @@ _local = threading.local()
 # and small meshes in turn fault the big ones in again every time: the accuracy benchmark's
 # round-robin over icospheres 0-7 timed ico7 Phong at 37 ms a frame instead of 26.
 GROWTH = 0.125
-OUTPUT_BUFFERS = 2
+# Three: with two, a caller keeping two frames got fresh buffers every frame (ico6 flat at
+# 3840x2160, 1 and 2 threads alternated, both kept: 53.7-63.4 / 29.6-43.9 ms a frame against
+# 47.9-49.3 / 26.3-29.3 ms with three, /tmp/p11/thr2.py). Free buffers held after the frames are
+# dropped: at most three sets of the largest frame's outputs.
+OUTPUT_BUFFERS = 3
 
 
 def _pools():
