@@ -211,9 +211,12 @@ def test_band_count_does_not_change_the_result():
 
 
 @pytest.mark.parametrize("perspective", [True, False])
-@pytest.mark.parametrize("n_channels", [3, 9])
+@pytest.mark.parametrize("n_channels", [3, 6, 9])
 def test_visibility_pass_gives_the_same_bits_and_counts(perspective, n_channels):
-    """Two walks (visibility, then channels of the visible fragments) = one walk, to the bit."""
+    """Two walks (visibility, then channels of the visible fragments) = one walk, to the bit.
+
+    With six channels the one walk is raster_rows' six-channel sweep (one loop a span), and the
+    two walks its general loops: this also checks that the two write the same bits."""
     rng = np.random.default_rng(11)
     xy = rng.uniform(-5, 45, size=(90, 2))
     tris = rng.integers(0, 90, size=(40, 3))     # heavy overlap, with ties in depth

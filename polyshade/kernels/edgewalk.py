@@ -106,14 +106,14 @@ def writes_triangle_ids(direct_rgb, visibility_pass):
 # _nrt=False: borrow the arrays without reference counting (an array argument otherwise costs an
 # atomic increment and decrement a call; docs/architecture.md).
 @njit(cache=True, _nrt=False)
-def _corner_rgb(channels, channels_back, extra_channels, extra_channels_back, n_mesh, v, back):
-    """The three channels of corner v (a mesh vertex below n_mesh, else a clipper's vertex) on the
-    side `back` says."""
+def _corner3(channels, channels_back, extra_channels, extra_channels_back, n_mesh, v, back, first):
+    """Channels first, first + 1, first + 2 of corner v (a mesh vertex below n_mesh, else a
+    clipper's vertex) on the side `back` says."""
     if v < n_mesh:
         source = channels_back if back else channels
-        return source[v, 0], source[v, 1], source[v, 2]
+        return source[v, first], source[v, first + 1], source[v, first + 2]
     source = extra_channels_back if back else extra_channels
-    return source[v - n_mesh, 0], source[v - n_mesh, 1], source[v - n_mesh, 2]
+    return source[v - n_mesh, first], source[v - n_mesh, first + 1], source[v - n_mesh, first + 2]
 
 
 @njit(cache=True)
@@ -172,7 +172,10 @@ def raster_rows(row_lo, row_hi, bin_tris, bin_lo, bin_hi, screen, fixed, extra_s
 
     Each span is walked once for depth (and 1/w), then once per group of three channels over the
     pixels it won: every interpolated quantity then lives in a register, where one loop over all
-    channels kept them in memory and reloaded them after every store. A triangle's rows are one
+    channels kept them in memory and reloaded them after every store. Two common cases walk a span
+    once, testing depth and storing every channel in the same loop, with their planes set up in
+    scalars: Gouraud's three channels into the framebuffer (direct_rgb) and six channels into the
+    G-buffer (Phong's normal and position), in one sweep; both write the bits the general loops do. A triangle's rows are one
     loop, written out here rather than in a function called per triangle (the call, with its 30
     arguments, cost as much as the pixels of a small triangle). Counts are kept in locals and
     returned.
@@ -208,6 +211,10 @@ def raster_rows(row_lo, row_hi, bin_tris, bin_lo, bin_hi, screen, fixed, extra_s
         # does not know).
         rgb_sweep = direct_rgb and sweep == SWEEP_ALL
         r_at = r_dx = r_dy = g_at = g_dx = g_dy = b_at = b_dx = b_dy = 0.0
+        # Six channels into the G-buffer in one sweep (Phong's normal and position): the same, its
+        # second group of three planes in u, v, s.
+        six_sweep = not direct_rgb and n_channels == 6 and sweep == SWEEP_ALL
+        u_at = u_dx = u_dy = v_at = v_dx = v_dy = s_at = s_dx = s_dy = 0.0
         for k_walk in range(bin_lo, bin_hi):
             t = bin_tris[k_walk]
             if draw_rows[t, 0] >= row_hi or draw_rows[t, 1] <= row_lo:
@@ -258,11 +265,18 @@ def raster_rows(row_lo, row_hi, bin_tris, bin_lo, bin_hi, screen, fixed, extra_s
                 w0 = screen[v0, 3] if v0 < n_mesh else extra_screen[v0 - n_mesh, 3]
                 w1 = screen[v1, 3] if v1 < n_mesh else extra_screen[v1 - n_mesh, 3]
                 w2 = screen[v2, 3] if v2 < n_mesh else extra_screen[v2 - n_mesh, 3]
-            if rgb_sweep:
+            if rgb_sweep or six_sweep:
                 back = draw_facing[t] < 0
-                r0, g0, b0 = _corner_rgb(channels, channels_back, extra_channels, extra_channels_back, n_mesh, v0, back)
-                r1, g1, b1 = _corner_rgb(channels, channels_back, extra_channels, extra_channels_back, n_mesh, v1, back)
-                r2, g2, b2 = _corner_rgb(channels, channels_back, extra_channels, extra_channels_back, n_mesh, v2, back)
+                r0, g0, b0 = _corner3(channels, channels_back, extra_channels, extra_channels_back, n_mesh, v0, back, 0)
+                r1, g1, b1 = _corner3(channels, channels_back, extra_channels, extra_channels_back, n_mesh, v1, back, 0)
+                r2, g2, b2 = _corner3(channels, channels_back, extra_channels, extra_channels_back, n_mesh, v2, back, 0)
+                if six_sweep:
+                    u0, v0_, s0 = _corner3(channels, channels_back, extra_channels, extra_channels_back, n_mesh, v0,
+                                           back, 3)
+                    u1, v1_, s1 = _corner3(channels, channels_back, extra_channels, extra_channels_back, n_mesh, v1,
+                                           back, 3)
+                    u2, v2_, s2 = _corner3(channels, channels_back, extra_channels, extra_channels_back, n_mesh, v2,
+                                           back, 3)
             elif n_channels and sweep != SWEEP_DEPTH:
                 back = draw_facing[t] < 0
                 for corner in range(3):
@@ -278,10 +292,14 @@ def raster_rows(row_lo, row_hi, bin_tris, bin_lo, bin_hi, screen, fixed, extra_s
             # for all, so that the RGB sweep's scalars are the general loop's values, bit for bit.
             _, dz_dx, dz_dy = _plane(z0, z1, z2, ex1, ey1, ex2, ey2, inv_area)
             _, dw_dx, dw_dy = _plane(w0, w1, w2, ex1, ey1, ex2, ey2, inv_area)
-            if rgb_sweep:
+            if rgb_sweep or six_sweep:
                 r_at, r_dx, r_dy = _plane(r0 * w0, r1 * w1, r2 * w2, ex1, ey1, ex2, ey2, inv_area)
                 g_at, g_dx, g_dy = _plane(g0 * w0, g1 * w1, g2 * w2, ex1, ey1, ex2, ey2, inv_area)
                 b_at, b_dx, b_dy = _plane(b0 * w0, b1 * w1, b2 * w2, ex1, ey1, ex2, ey2, inv_area)
+                if six_sweep:
+                    u_at, u_dx, u_dy = _plane(u0 * w0, u1 * w1, u2 * w2, ex1, ey1, ex2, ey2, inv_area)
+                    v_at, v_dx, v_dy = _plane(v0_ * w0, v1_ * w1, v2_ * w2, ex1, ey1, ex2, ey2, inv_area)
+                    s_at, s_dx, s_dy = _plane(s0 * w0, s1 * w1, s2 * w2, ex1, ey1, ex2, ey2, inv_area)
             elif n_channels and sweep != SWEEP_DEPTH:
                 for q in range(n_channels):
                     q0[q], dqdx[q], dqdy[q] = _plane(vals[0, q], vals[1, q], vals[2, q], ex1, ey1, ex2, ey2,
@@ -349,6 +367,51 @@ def raster_rows(row_lo, row_hi, bin_tris, bin_lo, bin_hi, screen, fixed, extra_s
                             c2 += d2
                         band_written += passed
                         passed = 0  # written: the loops over the pixels won have nothing left to do
+                    elif six_sweep:
+                        # Six channels into the G-buffer: as the RGB sweep, with the triangle id and
+                        # channel values in place of 8-bit colours (the same values as the loops
+                        # below would store). ico7 Phong at 1080p, one thread: 38.8-40.9 ms a frame
+                        # against 42.6-44.2; a first run compiles raster_rows about 0.7 s longer. One
+                        # loop for both sweeps, with a branch on the store, compiled 0.5 s less but
+                        # cost the Gouraud raster 3-5%.
+                        band_covered += i1 - i0
+                        c0 = r_at + r_dx * px + r_dy * py
+                        c1 = g_at + g_dx * px + g_dy * py
+                        c2 = b_at + b_dx * px + b_dy * py
+                        c3 = u_at + u_dx * px + u_dy * py
+                        c4 = v_at + v_dx * px + v_dy * py
+                        c5 = s_at + s_dx * px + s_dy * py
+                        d0 = r_dx
+                        d1 = g_dx
+                        d2 = b_dx
+                        d3 = u_dx
+                        d4 = v_dx
+                        d5 = s_dx
+                        dz = dz_dx
+                        diw = dw_dx
+                        grow = row - gbuf_row0
+                        for i in range(i0, i1):
+                            if z < depth[row, i] and z <= 1.0:
+                                depth[row, i] = z
+                                tri_id[row, i] = t
+                                w = 1.0 / iw
+                                gbuf[grow, 0, i] = c0 * w
+                                gbuf[grow, 1, i] = c1 * w
+                                gbuf[grow, 2, i] = c2 * w
+                                gbuf[grow, 3, i] = c3 * w
+                                gbuf[grow, 4, i] = c4 * w
+                                gbuf[grow, 5, i] = c5 * w
+                                passed += 1
+                            z += dz
+                            iw += diw
+                            c0 += d0
+                            c1 += d1
+                            c2 += d2
+                            c3 += d3
+                            c4 += d4
+                            c5 += d5
+                        band_written += passed
+                        passed = 0
                     else:
                         # Depth test; where it passes, depth, triangle id and (for the channels) w.
                         band_covered += i1 - i0
