@@ -174,7 +174,7 @@ def illuminate(px, py, pz, nx, ny, nz, cr, cg, cb, material, lights):
 # then a loop over the points with unit stride, which LLVM turns into SIMD (4 points per
 # instruction with AVX2): a pixel's lighting is a chain of square roots and divisions too long for
 # the processor to overlap many pixels of the scalar illuminate(). Rows of 1 KB keep the work
-# array (19 KB) in the L1 cache.
+# array (22 KB) in the L1 cache.
 COLUMNS = 128
 W_NX, W_NY, W_NZ = 0, 1, 2     # in: unit normal, world space, towards the side lit
 W_PX, W_PY, W_PZ = 3, 4, 5     # in: world position
@@ -185,10 +185,13 @@ W_ATT = 15                     # one light's colour factor (attenuation)
 W_NDL = 16                     # one light's N.L, or -1 where it adds nothing
 W_BASE = 17                    # max(cos, 0), then its squares
 W_SPEC = 18                    # ks * specular
-W_ROWS = 19
+W_LX, W_LY, W_LZ = 19, 20, 21  # a point light's L (unit, towards the light)
+W_ROWS = 22
 
 
-@njit(cache=True, _nrt=False)
+# error_model="numpy": a division by zero gives inf or NaN instead of raising (a point light on
+# the surface divides L by a zero distance; the result is masked).
+@njit(cache=True, _nrt=False, error_model="numpy")
 def illuminate_columns(work, m, material, lights):
     """illuminate() of points 0..m-1 (m <= COLUMNS) of `work` (W_ROWS * COLUMNS,) float64, held
     column-wise (see COLUMNS): reads rows W_N*, W_P*, W_C*, writes W_R, W_G, W_B and overwrites the
@@ -226,17 +229,30 @@ def illuminate_columns(work, m, material, lights):
         point = lights[k, L_POINT] != 0.0
         qx, qy, qz = lights[k, L_VEC], lights[k, L_VEC + 1], lights[k, L_VEC + 2]
         kc, kl, kq = lights[k, L_ATTEN], lights[k, L_ATTEN + 1], lights[k, L_ATTEN + 2]
-        for j in range(m):
-            if point:
+        if point:
+            # A point light's L and attenuation in a loop of their own: inside the loop below,
+            # LLVM computed them (a square root and four divisions a point) and then selected
+            # the directional values, for directional lights too.
+            for j in range(m):
                 lx = qx - work[W_PX * n + j]
                 ly = qy - work[W_PY * n + j]
                 lz = qz - work[W_PZ * n + j]
                 dist = math.sqrt(lx * lx + ly * ly + lz * lz)
-                lx /= dist
-                ly /= dist
-                lz /= dist
-                att = min(1.0 / (kc + kl * dist + kq * dist * dist), MAX_ATTENUATION)
-                lit = dist > 0.0  # else the light sits on the surface: no contribution
+                # NaN where dist = 0 (error_model="numpy"), which the W_NDL flag below masks.
+                work[W_LX * n + j] = lx / dist
+                work[W_LY * n + j] = ly / dist
+                work[W_LZ * n + j] = lz / dist
+                work[W_ATT * n + j] = min(1.0 / (kc + kl * dist + kq * dist * dist), MAX_ATTENUATION)
+                # W_NDL holds whether the light is lit until the loop below: not where the light
+                # sits on the surface (dist = 0), which it then adds nothing to.
+                work[W_NDL * n + j] = 1.0 if dist > 0.0 else -1.0
+        for j in range(m):
+            if point:
+                lx = work[W_LX * n + j]
+                ly = work[W_LY * n + j]
+                lz = work[W_LZ * n + j]
+                att = work[W_ATT * n + j]
+                lit = work[W_NDL * n + j] > 0.0
             else:
                 lx, ly, lz = qx, qy, qz
                 att = 1.0
