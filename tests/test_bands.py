@@ -128,3 +128,52 @@ def test_phong_rows_is_illuminate_with_surface_normal_at_every_pixel():
                 c = gbuf[row, 6:9, i] if color_at >= 0 else colors[0]
                 expected = illuminate(*gbuf[row, 3:6, i], *n, *c, material, lights)
                 assert np.array_equal(out[row, i], expected) and np.array_equal(normal_out[row, i], n), (row, i)
+
+
+def test_band_queue_hands_out_every_band_once_across_threads():
+    import threading
+
+    queue = bands._BandQueue(5000)
+    taken = [[] for _ in range(4)]
+
+    def take_all(into):
+        for band in iter(queue.take, -1):
+            into.append(band)
+
+    workers = [threading.Thread(target=take_all, args=(into,)) for into in taken]
+    for worker in workers:
+        worker.start()
+    for worker in workers:
+        worker.join()
+    assert sorted(b for into in taken for b in into) == list(range(5000))
+    assert all(into == sorted(into) for into in taken)  # each part takes them top to bottom
+    assert queue.take() == -1
+
+
+def test_a_part_held_up_leaves_its_bands_to_the_others(sphere, monkeypatch, every_part_split):
+    """Bands go to whichever part is free: with the calling thread's part slowed down, the pool's
+    part draws most of them, and the frame is the same bits as on one thread."""
+    import threading
+    import time
+
+    scene = _sphere_scene()
+    expected = render_frame(sphere, scene, threads=1, output="uint8")
+    caller = threading.get_ident()
+    drawn_by = {}
+    raster_rows = bands.raster_rows
+
+    def slow_on_the_caller(row_lo, *args):
+        drawn_by.setdefault(row_lo, []).append(threading.get_ident())
+        if threading.get_ident() == caller:
+            time.sleep(0.02)
+        return raster_rows(row_lo, *args)
+
+    monkeypatch.setattr(bands, "BAND_BYTES", 200 * 60 * 7)   # bands of 5-7 rows
+    monkeypatch.setattr(bands, "raster_rows", slow_on_the_caller)
+    frame = render_frame(sphere, scene, threads=2, output="uint8")
+    n_bands = frame.stats["raster_bands"]
+    assert n_bands >= 15 and frame.stats["raster_parts"] == 2
+    assert len(drawn_by) == n_bands and all(len(threads) == 1 for threads in drawn_by.values())
+    by_caller = sum(threads == [caller] for threads in drawn_by.values())
+    assert by_caller <= n_bands // 4, f"the slowed part drew {by_caller} of {n_bands} bands"
+    assert np.array_equal(frame.image, expected.image)

@@ -1,11 +1,14 @@
 """The raster stage in bands of rows, on the current threads; for Phong, each band lit as soon as it
 is drawn, while its G-buffer is in the cache.
 
-A band is drawn by one part (a thread's run, polyshade.workers), which draws its bands in turn:
-part p takes bands p, p + n_parts, ..., calling the edge walker (edgewalk.raster_rows) and, for
-Phong, the shade kernel (shade.phong_rows) once a band. Every band walks the triangles that reach
-its rows in draw order and writes only its own rows, so the depth buffer never races and the image
-is the same bits for any number of bands, parts or threads.
+A band is drawn by one part (a thread's run, polyshade.workers), which draws bands in turn until
+none is left: each part takes the next band not yet taken (top to bottom), calling the edge walker
+(edgewalk.raster_rows) and, for Phong, the shade kernel (shade.phong_rows) once a band. A part
+that finishes its bands early, because its rows held fewer pixels or its thread was held up by
+another process, takes more of them, rather than waiting for the other parts. Every band walks
+the triangles that reach its rows in draw order and writes only its own rows, so the depth buffer
+never races and the image is the same bits for any number of bands, parts or threads, whichever
+part drew which band.
 
 Why Phong frames are drawn band by band: a 1080p Phong G-buffer is 100 MB (six float64 channels a
 pixel). Written by the raster stage for the whole frame and read back by the shade stage, it goes
@@ -18,6 +21,8 @@ and walking the whole draw list once per band would cost more than the pixels, s
 is first binned: each band gets the list of the triangles that reach its rows (a counting sort,
 which keeps the draw order within a band).
 """
+import threading
+
 import numpy as np
 from .jit import njit
 
@@ -158,18 +163,18 @@ def _draw(screen, fixed, extra_screen, extra_fixed, channels, channels_back, ext
     channel_scratch = scratch.take("channel_rows", (n_parts, SCRATCH_ROWS, -(-max(n_channels, 1) // 8) * 8))
     span_scratch = scratch.take("span_rows", (n_parts, width + 8))
     work = None if lighting is None else scratch.take("lighting_rows", (n_parts, W_ROWS * COLUMNS))
-    run_parts(_draw_part, n_parts, n_bands, bin_lo, bin_hi, bin_tris, screen, fixed, extra_screen, extra_fixed,
-              channels, channels_back, extra_channels, extra_channels_back, draw_tris, draw_face, draw_facing,
-              draw_rows, perspective, visibility_pass, depth, tri_id, counters, gbufs, banded, direct, image,
-              background, channel_scratch, span_scratch, lighting, work, coverage)
+    run_parts(_draw_part, n_parts, _BandQueue(n_bands), bin_lo, bin_hi, bin_tris, screen, fixed, extra_screen,
+              extra_fixed, channels, channels_back, extra_channels, extra_channels_back, draw_tris, draw_face,
+              draw_facing, draw_rows, perspective, visibility_pass, depth, tri_id, counters, gbufs, banded, direct,
+              image, background, channel_scratch, span_scratch, lighting, work, coverage)
 
 
-def _draw_part(part, n_parts, n_bands, bin_lo, bin_hi, bin_tris, screen, fixed, extra_screen, extra_fixed, channels,
+def _draw_part(part, n_parts, bands, bin_lo, bin_hi, bin_tris, screen, fixed, extra_screen, extra_fixed, channels,
                channels_back, extra_channels, extra_channels_back, draw_tris, draw_face, draw_facing, draw_rows,
                perspective, visibility_pass, depth, tri_id, counters, gbufs, banded, direct, image, background,
                channel_scratch, span_scratch, lighting, work, coverage):
-    """Bands part, part + n_parts, ... of the frame, in turn (polyshade.workers.run_parts runs the parts
-    on their threads; the kernels release the GIL).
+    """The bands of the frame that `bands` (a _BandQueue) hands this part, in turn until none is left
+    (polyshade.workers.run_parts runs the parts on their threads; the kernels release the GIL).
 
     bin_lo, bin_hi (n_bands,) int64, bin_tris: band b walks the triangles bin_tris[bin_lo[b]:bin_hi[b]]
     (bin_triangles' lists, or every triangle). gbufs: (1, H, C, W), the whole frame's G-buffer, or
@@ -194,7 +199,8 @@ def _draw_part(part, n_parts, n_bands, bin_lo, bin_hi, bin_tris, screen, fixed, 
         normal_out = normal_out if want_normal else _NO_NORMALS
         lit_rows = work[part]  # phong_rows' working rows
     ids_written = _python(writes_triangle_ids)(direct, visibility_pass)
-    for band in range(part, n_bands, n_parts):
+    n_bands = bands.n_bands
+    for band in iter(bands.take, -1):
         row_lo = band * height // n_bands
         row_hi = (band + 1) * height // n_bands
         gbuf_row0 = row_lo if banded else 0
@@ -211,6 +217,24 @@ def _draw_part(part, n_parts, n_bands, bin_lo, bin_hi, bin_tris, screen, fixed, 
                 np.greater_equal(tri_id[row_lo:row_hi], 0, out=coverage[row_lo:row_hi])
             else:  # depth is +inf where nothing was drawn, and at most 1 where something was
                 np.less_equal(depth[row_lo:row_hi], 1.0, out=coverage[row_lo:row_hi])
+
+
+class _BandQueue:
+    """Bands 0 .. n_bands - 1, each handed out once, in order, to whichever part asks first."""
+
+    def __init__(self, n_bands):
+        self.n_bands = n_bands
+        self._next = 0
+        self._lock = threading.Lock()
+
+    def take(self):
+        """The next band not yet taken, or -1 when every band is."""
+        with self._lock:
+            band = self._next
+            if band >= self.n_bands:
+                return -1
+            self._next = band + 1
+            return band
 
 
 def _python(kernel):
