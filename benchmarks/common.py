@@ -363,6 +363,7 @@ class Config:
     overdraw_layers: tuple
     overdraw_size: tuple
     thread_counts: tuple
+    thread_repeats: int        # the 1-vs-2-thread comparison's rounds
     peer_scenes: tuple         # (label, mesh kind, mesh arg, mode, width, height)
     peer_thread_scenes: tuple
     peer_repeats: int

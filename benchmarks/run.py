@@ -41,6 +41,7 @@ FULL = Config(
     overdraw_layers=(1, 2, 4, 8, 16, 32),
     overdraw_size=(1920, 1080),
     thread_counts=(1, 2),
+    thread_repeats=15,
     peer_scenes=tuple([("ico7", "ico", 7, m, 1920, 1080) for m in common.MODES]
                       + [("ico8", "ico", 8, m, 1920, 1080) for m in common.MODES]
                       + [("ico5", "ico", 5, m, 512, 512) for m in common.MODES]
@@ -49,7 +50,7 @@ FULL = Config(
     peer_thread_scenes=(("ico7", "ico", 7, "gouraud", 1920, 1080), ("ico7", "ico", 7, "phong", 1920, 1080),
                         ("ico8", "ico", 8, "gouraud", 1920, 1080), ("ico8", "ico", 8, "phong", 1920, 1080),
                         ("16 layers", "layers", 16, "phong", 1920, 1080)),
-    peer_repeats=11,
+    peer_repeats=21,
     jit=True,
 )
 
@@ -70,6 +71,7 @@ QUICK = Config(
     overdraw_layers=(1, 4),
     overdraw_size=(320, 180),
     thread_counts=(1, 2),
+    thread_repeats=2,
     peer_scenes=(("ico3", "ico", 3, "gouraud", 192, 108), ("ico3", "ico", 3, "phong", 192, 108)),
     peer_thread_scenes=(("ico3", "ico", 3, "phong", 128, 128),),
     peer_repeats=3,
@@ -248,7 +250,8 @@ def main(argv=None):
                 text += f"## Overdraw (layers, {ow}x{oh})\n\n" + scaling.stage_table(
                     scaling_rows, "overdraw", "layers, order", lambda r: f"{r['layers']} {r['order'].replace('_', ' ')}") + "\n"
             if thread_rows:
-                text += ("## Threads\n\n1 and 2 threads interleaved in one loop; speed-up = median(1 thread) / "
+                text += (f"## Threads\n\n1 and 2 threads interleaved in one loop, {cfg.thread_repeats} rounds; "
+                         "speed-up = median(1 thread) / "
                          "median(2 threads); 'images identical' compares intensities and coverage bit for bit.\n\n"
                          + scaling.threads_table(thread_rows) + "\n")
             plot_lines = ""

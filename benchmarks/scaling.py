@@ -153,7 +153,7 @@ def run_threads(cfg):
             for r in recs.values():
                 r()
                 r.reset()
-            times, frames = common.time_interleaved(recs, cfg.repeats, warmup=0)
+            times, frames = common.time_interleaved(recs, cfg.thread_repeats, warmup=0)
             base = frames[cfg.thread_counts[0]]
             # The timed frames are 8-bit framebuffers (common.render_timer): compare those bytes.
             assert base.image is not None, "the thread comparison needs the 8-bit framebuffer"
