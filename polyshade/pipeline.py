@@ -265,8 +265,12 @@ def _render(mesh, scene, aovs, quantized):
     n_chunks = max(1, min(CLASSIFY_CHUNKS, n_faces))
     chunk_counts = np.empty((n_chunks, clip_kernels.COUNT_STRIDE), np.int64)
     chunk_extent = np.empty((n_chunks, clip_kernels.COUNT_STRIDE))
+    # Raster work by rows, to split the rows between threads (one thread: not needed).
+    chunk_row_work = np.empty((n_chunks, clip_kernels.ROW_BINS if workers.current_threads() > 1 else 0))
+    bin_shift = clip_kernels.row_bin_shift(height)
     clip_kernels.classify_triangles(clip, screen, fixed, outcode, triangles, cull_back, width, height, n_chunks,
-                                    status, facing, face_rows, chunk_counts, chunk_extent)
+                                    status, facing, face_rows, chunk_counts, chunk_extent, float(RASTER_SETUP_PIXELS),
+                                    bin_shift, chunk_row_work)
     n_status = chunk_counts[:, :clip_kernels.N_STATUS].sum(axis=0)
     n_clip = int(n_status[clip_kernels.ST_CLIP])
     clipped = np.flatnonzero(status == clip_kernels.ST_CLIP).astype(np.int64) if n_clip else _NO_FACES
@@ -335,6 +339,12 @@ def _render(mesh, scene, aovs, quantized):
     else:
         n_bands = max(n_parts, _cache_bands(depth_complexity, width, height, n_channels, n_draw, raster_work))
     n_bands = min(height, n_bands)
+    # A band a part: rows split by the drawn faces' work, so that a mesh covering more rows in one
+    # half of the image does not leave a thread waiting (the Phong bands and cache-sized bands are
+    # many, and handed to whichever part is free: kernels/bands.py).
+    band_rows = None
+    if not banded and n_bands == n_parts > 1:
+        band_rows = bands.work_balanced_bounds(chunk_row_work.sum(axis=0), 1 << bin_shift, height, n_bands)
     # Gouraud into the 8-bit framebuffer: the interpolated channels are the finished colour, so the
     # edge walker writes the pixels itself and no G-buffer is needed (nor a shade stage).
     direct = quantized and mode == "gouraud" and layout.copy_from == 0 and n_channels == 3
@@ -360,7 +370,7 @@ def _render(mesh, scene, aovs, quantized):
         bands.rasterize(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels,
                         extra_channels_back, draw_tris, draw_facing, draw_rows, scene.perspective_correct,
                         visibility_pass, n_bands, depth, tri_id, gbuf, counters, image if direct else None,
-                        background, n_parts, coverage)
+                        background, n_parts, coverage, band_rows)
     timer.lap("raster")
 
     # 5. shade stage: every pixel written once (already, by the raster stage, for Phong and direct Gouraud).

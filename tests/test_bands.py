@@ -177,3 +177,54 @@ def test_a_part_held_up_leaves_its_bands_to_the_others(sphere, monkeypatch, ever
     by_caller = sum(threads == [caller] for threads in drawn_by.values())
     assert by_caller <= n_bands // 4, f"the slowed part drew {by_caller} of {n_bands} bands"
     assert np.array_equal(frame.image, expected.image)
+
+
+def test_work_balanced_bounds_split_the_work_evenly():
+    # 64 bins of 17 rows, all the work in the lower quarter: the two bands meet inside it.
+    work = np.zeros(64)
+    work[48:] = 1.0
+    bounds = bands.work_balanced_bounds(work, 17, 1080, 2)
+    assert bounds[0] == 0 and bounds[-1] == 1080
+    assert bounds[1] == 56 * 17
+    assert np.array_equal(bands.work_balanced_bounds(np.zeros(64), 17, 1080, 3), bands.uniform_bounds(1080, 3))
+    assert np.array_equal(bands.work_balanced_bounds(work, 17, 1080, 1), [0, 1080])
+
+
+@settings(max_examples=60, deadline=None)
+@given(work=st.lists(st.floats(0, 1e6), min_size=1, max_size=64), height=st.integers(1, 4000),
+       n_bands=st.integers(1, 8))
+def test_work_balanced_bounds_are_bands_of_the_image(work, height, n_bands):
+    work = np.array(work)
+    rows_per_bin = -(-height // work.size)
+    edges = np.minimum(np.arange(work.size + 1) * rows_per_bin, height)
+    work[np.diff(edges) == 0] = 0.0  # bins past the last row get no faces
+    bounds = bands.work_balanced_bounds(work, rows_per_bin, height, n_bands)
+    assert bounds.shape == (n_bands + 1,) and bounds[0] == 0 and bounds[-1] == height
+    assert (np.diff(bounds) >= 0).all()
+    if work.sum() > 0:
+        # Each band holds about its share of the work, to within the one bin its bound falls in.
+        row_work = np.repeat(work / np.maximum(np.diff(edges), 1), np.diff(edges))
+        for b in range(n_bands):
+            got = row_work[bounds[b]:bounds[b + 1]].sum()
+            assert abs(got - work.sum() / n_bands) <= work.max() + 1e-6 * work.sum()
+
+
+def test_two_threads_split_an_off_centre_mesh_by_its_work(monkeypatch):
+    """A sphere in the lower part of the image: the two bands meet below the middle, each covers
+    about half its pixels, and the image is the one-thread image."""
+    vertices, triangles = icosphere(5)
+    mesh = Mesh.from_arrays(vertices * 0.5 + [0.0, -0.55, 0.0], triangles)
+    scene = load_scene({"mode": "gouraud", "width": 400, "height": 300,
+                        "camera": {"eye": [0, 0, 3], "target": [0, 0, 0]}})
+    seen = []
+    balanced = bands.work_balanced_bounds
+    monkeypatch.setattr(bands, "work_balanced_bounds", lambda *args: seen.append(balanced(*args)) or seen[-1])
+    monkeypatch.setattr("polyshade.pipeline.MIN_RASTER_WORK_PER_BAND", 1)
+    two = render_frame(mesh, scene, threads=2, output="uint8")
+    one = render_frame(mesh, scene, threads=1, output="uint8")
+    assert np.array_equal(two.image, one.image) and two.stats["raster_bands"] == 2
+    (bounds,) = seen
+    covered = [int(two.coverage[bounds[b]:bounds[b + 1]].sum()) for b in range(2)]
+    halves = int(two.coverage[:150].sum()), int(two.coverage[150:].sum())
+    assert bounds[1] > 170 and max(halves) > 3 * min(halves)
+    assert max(covered) < 1.25 * min(covered), (bounds, covered)

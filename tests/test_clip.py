@@ -218,3 +218,40 @@ def test_the_draw_list_is_the_serial_file_order_list_for_any_split(seed, n_faces
     assert draw_rows.tolist() == [[int(v) for v in r] for r in expected_rows]
     assert np.array_equal(used_vertices, used)
     assert n_back == int(sum(facing[f] < 0 for f in expected_face))
+
+
+@pytest.mark.parametrize("height", [1080, 37, 150])
+def test_classify_row_work_is_each_drawn_face_in_its_rows(height):
+    """chunk_row_work holds each drawn face's area plus the set-up weight, spread over the row
+    bins its rows reach: summed, exactly the drawn faces' work; no bin outside their rows."""
+    from polyshade.kernels import clip as ck
+    from polyshade.kernels.edgewalk import SUBPIXEL
+
+    width = 2 * height
+    vertices, triangles = icosphere(4)
+    vertices = vertices + [0.2, 0.35, 0.0]
+    scene = load_scene({"mode": "none", "width": width, "height": height, "camera": {"eye": [0, 0, 3]}})
+    camera = resolve_camera(scene.camera, vertices.min(axis=0), vertices.max(axis=0))
+    vp = view_projection(camera, width, height)
+    k, m = vertices.shape[0], triangles.shape[0]
+    clip, screen = np.empty((k, 4)), np.empty((k, 4))
+    fixed, outcode = np.empty((k, 2), np.int64), np.empty(k, np.uint8)
+    gx, gy = ck.guard_factors(width, height)
+    ck.project_vertices(np.ascontiguousarray(vertices, np.float64), vp, width, height, gx, gy, clip, screen, fixed,
+                        outcode)
+    status, facing, face_rows = np.empty(m, np.int8), np.empty(m, np.int8), np.empty((m, 2), np.int32)
+    n_chunks = 5
+    counts, extent = np.empty((n_chunks, ck.COUNT_STRIDE), np.int64), np.empty((n_chunks, ck.COUNT_STRIDE))
+    row_work = np.full((n_chunks, ck.ROW_BINS), np.nan)
+    shift = ck.row_bin_shift(height)
+    assert -(-height // (1 << shift)) <= ck.ROW_BINS and (shift == 0 or -(-height // (1 << (shift - 1))) > ck.ROW_BINS)
+    ck.classify_triangles(clip, screen, fixed, outcode, triangles.astype(np.int32), True, width, height, n_chunks,
+                          status, facing, face_rows, counts, extent, 20.0, shift, row_work)
+    drawn = status == ck.ST_DRAW
+    assert drawn.sum() > 100
+    total = row_work.sum(axis=0)
+    assert np.isclose(total.sum(), extent[:, ck.EXTENT_AREA].sum() + 20.0 * drawn.sum(), rtol=1e-12)
+    reached = np.zeros(ck.ROW_BINS, bool)
+    for row0, row1 in face_rows[drawn]:
+        reached[row0 >> shift:((row1 - 1) >> shift) + 1] = True
+    assert (total[~reached] == 0).all() and (total[reached] > 0).all()

@@ -45,11 +45,12 @@ def rows_per_band(width, n_channels):
     return max(1, BAND_BYTES // (width * (12 + 8 * n_channels)))
 
 
-def bin_triangles(draw_rows, height, n_bands):
+def bin_triangles(draw_rows, height, n_bands, bounds=None):
     """Bin the draw list by band: (bin_start (n_bands + 1,) int64, bin_tris int32) such that
     bin_tris[bin_start[b]:bin_start[b + 1]] are the draw-list indices of the triangles whose rows
     [draw_rows[t, 0], draw_rows[t, 1]) reach band b, in draw order (scratch arrays: valid until
-    the next frame).
+    the next frame). Band b is rows [bounds[b], bounds[b + 1]) (bounds: (n_bands + 1,) int64,
+    non-decreasing from 0 to height; default uniform_bounds).
 
     A counting sort in parallel (bin_triangles_part): each part counts its slice of the draw list
     per band, the counts give every (part, band) its place, and each part then writes its
@@ -58,7 +59,7 @@ def bin_triangles(draw_rows, height, n_bands):
     """
     n_tris = draw_rows.shape[0]
     n_parts = parts_for(n_tris, MIN_TRIANGLES_PER_BIN_PART)
-    bounds = np.arange(n_bands + 1, dtype=np.int64) * height // n_bands
+    bounds = uniform_bounds(height, n_bands) if bounds is None else bounds
     row_band = scratch.take("row_band", height, np.int32)
     row_band[:] = np.repeat(np.arange(n_bands, dtype=np.int32), np.diff(bounds))
     counts = scratch.take("bin_counts", (n_parts, n_bands), np.int64)
@@ -75,6 +76,37 @@ def bin_triangles(draw_rows, height, n_bands):
 
 
 MIN_TRIANGLES_PER_BIN_PART = 32768
+
+
+def uniform_bounds(height, n_bands):
+    """(n_bands + 1,) int64 row bounds of n_bands bands of (nearly) equal height."""
+    return np.arange(n_bands + 1, dtype=np.int64) * height // n_bands
+
+
+def work_balanced_bounds(row_work, rows_per_bin, height, n_bands):
+    """(n_bands + 1,) int64 row bounds of n_bands bands of about equal raster work.
+
+    row_work: (bins,) float64, the work of each bin of rows (bin k is rows [k * rows_per_bin,
+    (k + 1) * rows_per_bin) of the `height`; clip.classify_triangles' chunk_row_work summed over
+    chunks), taken as spread evenly over its rows. Uniform bounds when there is no work. With a band a thread, a
+    mesh that covers more rows in one half of the image keeps every thread busy: the Stanford
+    bunny at 1080p has 2.2 times the pixels in its lower half.
+    """
+    total = float(row_work.sum())
+    if not total > 0.0 or n_bands <= 1:
+        return uniform_bounds(height, n_bands)
+    bins = row_work.shape[0]
+    edges = np.minimum(np.arange(bins + 1, dtype=np.int64) * rows_per_bin, height)
+    cumulative = np.concatenate(([0.0], np.cumsum(row_work)))
+    bounds = np.empty(n_bands + 1, np.int64)
+    bounds[0], bounds[n_bands] = 0, height
+    for b in range(1, n_bands):
+        target = total * b / n_bands
+        k = min(int(np.searchsorted(cumulative, target, side="left")), bins) - 1  # cum[k] < target <= cum[k + 1]
+        k = max(k, 0)
+        fraction = (target - cumulative[k]) / row_work[k] if row_work[k] > 0.0 else 0.0
+        bounds[b] = int(round(edges[k] + fraction * (edges[k + 1] - edges[k])))
+    return np.maximum.accumulate(np.clip(bounds, 0, height))
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -107,7 +139,7 @@ def bin_triangles_part(part, n_parts, draw_rows, row_band, per_band, bin_tris):
 
 def rasterize(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels, extra_channels_back,
               draw_tris, draw_facing, draw_rows, perspective, visibility_pass, n_bands, depth, tri_id, gbuf, counters,
-              rgb_8bit=None, background=None, n_parts=None, coverage=None):
+              rgb_8bit=None, background=None, n_parts=None, coverage=None, band_rows=None):
     """The raster stage into a G-buffer of the whole frame: edgewalk.raster_rows for each of n_bands
     bands, in n_parts parts (default: one per current thread, at most n_bands).
 
@@ -116,12 +148,13 @@ def rasterize(screen, fixed, extra_screen, extra_fixed, channels, channels_back,
     channels to directly (raster_rows' direct_rgb), with background (3,) for the pixels no
     triangle covers; tri_id is then filled only if edgewalk.writes_triangle_ids() says so.
     coverage: None, or (H, W) bool to get the frame's coverage (each part fills its bands' rows).
+    band_rows: None (bands of equal height), or (n_bands + 1,) int64 row bounds (work_balanced_bounds).
     """
     direct = rgb_8bit is not None
     _draw(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels, extra_channels_back,
           draw_tris, None, draw_facing, draw_rows, perspective, visibility_pass, n_bands, n_parts, depth, tri_id,
           counters, gbuf[None], False, direct, rgb_8bit if direct else _NO_FRAMEBUFFER,
-          background if direct else _NO_BACKGROUND, None, coverage)
+          background if direct else _NO_BACKGROUND, None, coverage, band_rows)
 
 
 def draw_phong(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels, extra_channels_back,
@@ -141,16 +174,17 @@ def draw_phong(screen, fixed, extra_screen, extra_fixed, channels, channels_back
     lighting = (normal_at, position_at, color_at, colors, face_normals, material, lights, quantized, out, normal_out)
     _draw(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels, extra_channels_back,
           draw_tris, draw_face, draw_facing, draw_rows, perspective, visibility_pass, n_bands, n_parts, depth, tri_id,
-          counters, gbufs, True, False, out_8bit, background, lighting, coverage)
+          counters, gbufs, True, False, out_8bit, background, lighting, coverage, None)
 
 
 def _draw(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels, extra_channels_back,
           draw_tris, draw_face, draw_facing, draw_rows, perspective, visibility_pass, n_bands, n_parts, depth, tri_id,
-          counters, gbufs, banded, direct, image, background, lighting, coverage):
+          counters, gbufs, banded, direct, image, background, lighting, coverage, band_rows):
     height, width = depth.shape
     n_parts = min(n_bands, current_threads() if n_parts is None else n_parts)
+    band_rows = uniform_bounds(height, n_bands) if band_rows is None else band_rows
     if n_bands > n_parts:
-        bin_start, bin_tris = bin_triangles(draw_rows, height, n_bands)
+        bin_start, bin_tris = bin_triangles(draw_rows, height, n_bands, band_rows)
         bin_lo, bin_hi = bin_start[:-1], bin_start[1:]
     else:  # one band a part: each walks the whole draw list
         bin_tris = scratch.take_range("every_triangle", draw_tris.shape[0])
@@ -163,19 +197,20 @@ def _draw(screen, fixed, extra_screen, extra_fixed, channels, channels_back, ext
     channel_scratch = scratch.take("channel_rows", (n_parts, SCRATCH_ROWS, -(-max(n_channels, 1) // 8) * 8))
     span_scratch = scratch.take("span_rows", (n_parts, width + 8))
     work = None if lighting is None else scratch.take("lighting_rows", (n_parts, W_ROWS * COLUMNS))
-    run_parts(_draw_part, n_parts, _BandQueue(n_bands), bin_lo, bin_hi, bin_tris, screen, fixed, extra_screen,
-              extra_fixed, channels, channels_back, extra_channels, extra_channels_back, draw_tris, draw_face,
-              draw_facing, draw_rows, perspective, visibility_pass, depth, tri_id, counters, gbufs, banded, direct,
-              image, background, channel_scratch, span_scratch, lighting, work, coverage)
+    run_parts(_draw_part, n_parts, _BandQueue(n_bands), band_rows, bin_lo, bin_hi, bin_tris, screen, fixed,
+              extra_screen, extra_fixed, channels, channels_back, extra_channels, extra_channels_back, draw_tris,
+              draw_face, draw_facing, draw_rows, perspective, visibility_pass, depth, tri_id, counters, gbufs, banded,
+              direct, image, background, channel_scratch, span_scratch, lighting, work, coverage)
 
 
-def _draw_part(part, n_parts, bands, bin_lo, bin_hi, bin_tris, screen, fixed, extra_screen, extra_fixed, channels,
-               channels_back, extra_channels, extra_channels_back, draw_tris, draw_face, draw_facing, draw_rows,
-               perspective, visibility_pass, depth, tri_id, counters, gbufs, banded, direct, image, background,
-               channel_scratch, span_scratch, lighting, work, coverage):
+def _draw_part(part, n_parts, bands, band_rows, bin_lo, bin_hi, bin_tris, screen, fixed, extra_screen, extra_fixed,
+               channels, channels_back, extra_channels, extra_channels_back, draw_tris, draw_face, draw_facing,
+               draw_rows, perspective, visibility_pass, depth, tri_id, counters, gbufs, banded, direct, image,
+               background, channel_scratch, span_scratch, lighting, work, coverage):
     """The bands of the frame that `bands` (a _BandQueue) hands this part, in turn until none is left
     (polyshade.workers.run_parts runs the parts on their threads; the kernels release the GIL).
 
+    band_rows: (n_bands + 1,) int64, band b is rows [band_rows[b], band_rows[b + 1]).
     bin_lo, bin_hi (n_bands,) int64, bin_tris: band b walks the triangles bin_tris[bin_lo[b]:bin_hi[b]]
     (bin_triangles' lists, or every triangle). gbufs: (1, H, C, W), the whole frame's G-buffer, or
     with `banded` (n_parts, rows, C, W), a band G-buffer per part (gbufs[part] holds the band being
@@ -190,7 +225,6 @@ def _draw_part(part, n_parts, bands, bin_lo, bin_hi, bin_tris, screen, fixed, ex
     the 60 bands of a 1080p Phong frame): one kernel calling both compiled 3 s longer on a first
     run, because Numba optimises a kernel again with everything it calls linked in.
     """
-    height = depth.shape[0]
     gbuf = gbufs[part if banded else 0]
     own, span_w = channel_scratch[part], span_scratch[part]
     if lighting is not None:
@@ -199,10 +233,9 @@ def _draw_part(part, n_parts, bands, bin_lo, bin_hi, bin_tris, screen, fixed, ex
         normal_out = normal_out if want_normal else _NO_NORMALS
         lit_rows = work[part]  # phong_rows' working rows
     ids_written = _python(writes_triangle_ids)(direct, visibility_pass)
-    n_bands = bands.n_bands
     for band in iter(bands.take, -1):
-        row_lo = band * height // n_bands
-        row_hi = (band + 1) * height // n_bands
+        row_lo = int(band_rows[band])
+        row_hi = int(band_rows[band + 1])
         gbuf_row0 = row_lo if banded else 0
         counters[band] = raster_rows(row_lo, row_hi, bin_tris, bin_lo[band], bin_hi[band], screen, fixed, extra_screen,
                                      extra_fixed, channels, channels_back, extra_channels, extra_channels_back,

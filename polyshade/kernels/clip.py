@@ -151,19 +151,31 @@ EXTENT_COL1 = 2
 EXTENT_ROW0 = 3       # rows [row0, row1)
 EXTENT_ROW1 = 4
 EXTENT_DEPTH = 5      # summed z_ndc of their first corners (with the ST_DRAW count: the mean depth)
+# Bins of rows of classify_triangles' raster work by rows (chunk_row_work), at most.
+ROW_BINS = 64
+
+
+def row_bin_shift(height):
+    """The smallest s such that bins of 2**s rows cover `height` rows in at most ROW_BINS bins."""
+    shift = 0
+    while (height + (1 << shift) - 1) >> shift > ROW_BINS:
+        shift += 1
+    return shift
 
 
 def classify_triangles(clip, screen, fixed, outcode, triangles, cull_back, width, height, n_chunks, status, facing,
-                       face_rows, chunk_counts, chunk_extent):
+                       face_rows, chunk_counts, chunk_extent, setup_pixels, bin_shift, chunk_row_work):
     """classify_triangles_part() for every chunk, spread over the current threads (polyshade.workers)."""
     n_parts = min(n_chunks, parts_for(triangles.shape[0], MIN_FACES_PER_PART))
     run_parts(classify_triangles_part, n_parts, clip, screen, fixed, outcode, triangles, cull_back, width, height,
-              n_chunks, status, facing, face_rows, chunk_counts, chunk_extent)
+              n_chunks, status, facing, face_rows, chunk_counts, chunk_extent, setup_pixels, bin_shift,
+              chunk_row_work)
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def classify_triangles_part(part, n_parts, clip, screen, fixed, outcode, triangles, cull_back, width, height,
-                            n_chunks, status, facing, face_rows, chunk_counts, chunk_extent):
+                            n_chunks, status, facing, face_rows, chunk_counts, chunk_extent, setup_pixels,
+                            bin_shift, chunk_row_work):
     """Decide per triangle: outside, back-face culled, edge-on, no pixel, drawn, or clipped.
 
     This call does chunks [part * n_chunks // n_parts, (part + 1) * n_chunks // n_parts);
@@ -178,6 +190,12 @@ def classify_triangles_part(part, n_parts, clip, screen, fixed, outcode, triangl
     COUNT_STRIDE) float64 output, the screen area, bounding box and summed depth (EXTENT_*) of its
     ST_DRAW faces, from which the pipeline estimates the overdraw, and whether the faces come
     nearer or farther along the draw order, before drawing (an empty box has col0 >= col1).
+    chunk_row_work: (n_chunks, ROW_BINS) float64 output, the raster work of chunk c's ST_DRAW faces
+    by rows of the image: bin k holds rows [k << bin_shift, (k + 1) << bin_shift) (bin_shift as
+    row_bin_shift gives it), and a face adds its screen area plus setup_pixels, spread evenly over
+    the bins its rows reach (from which the pipeline splits the rows between threads:
+    bands.work_balanced_bounds); with 0 columns, not computed. A shift, not a division: two integer
+    divisions a drawn face made the bunny's classification 0.35 ms (30%) slower.
     screen: (k, 4) project_vertices' screen positions (column 2: z_ndc).
 
     Facing, as OpenGL decides it: for a triangle drawn as it is, from the signed area of its
@@ -188,6 +206,7 @@ def classify_triangles_part(part, n_parts, clip, screen, fixed, outcode, triangl
     determinant (facing_det), exact even across the eye's plane.
     """
     m = triangles.shape[0]
+    with_row_work = chunk_row_work.shape[1] > 0
     for chunk in range(part * n_chunks // n_parts, (part + 1) * n_chunks // n_parts):
         for s in range(N_STATUS):
             chunk_counts[chunk, s] = 0
@@ -202,6 +221,11 @@ def classify_triangles_part(part, n_parts, clip, screen, fixed, outcode, triangl
         end = (chunk + 1) * m // n_chunks
         tris, rows = triangles[first:end], face_rows[first:end]
         chunk_status, chunk_facing = status[first:end], facing[first:end]
+        row_work = chunk_row_work[chunk]
+        for k in range(row_work.shape[0]):
+            row_work[k] = 0.0
+        open_bin = -1  # the bin whose work open_work sums, not yet added to row_work
+        open_work = 0.0
         for f in range(chunk_status.shape[0]):
             a = tris[f, 0]
             b = tris[f, 1]
@@ -249,12 +273,32 @@ def classify_triangles_part(part, n_parts, clip, screen, fixed, outcode, triangl
                         rows[f, 1] = row1
                         area += abs(area2)
                         depth_sum += screen[a, 2]
+                        if with_row_work:
+                            bin0 = row0 >> bin_shift
+                            bin1 = (row1 - 1) >> bin_shift
+                            work = abs(area2) / (2.0 * SUBPIXEL * SUBPIXEL) + setup_pixels
+                            if bin0 == bin1:
+                                # Summed in a register while the faces stay in one bin: adding each
+                                # to row_work chained every face on the last one's store (ico8 on two
+                                # threads: 0.3-0.7 ms more classification).
+                                if bin0 != open_bin:
+                                    if open_bin >= 0:
+                                        row_work[open_bin] += open_work
+                                    open_bin = bin0
+                                    open_work = 0.0
+                                open_work += work
+                            else:
+                                share = work / (bin1 - bin0 + 1)
+                                for k in range(bin0, bin1 + 1):
+                                    row_work[k] += share
                         box_col0 = min(box_col0, col0)
                         box_col1 = max(box_col1, col1)
                         box_row0 = min(box_row0, row0)
                         box_row1 = max(box_row1, row1)
             chunk_status[f] = s
             chunk_counts[chunk, s] += 1
+        if open_bin >= 0:
+            row_work[open_bin] += open_work
         chunk_extent[chunk, EXTENT_AREA] = area / (2.0 * SUBPIXEL * SUBPIXEL)
         chunk_extent[chunk, EXTENT_COL0] = box_col0
         chunk_extent[chunk, EXTENT_COL1] = box_col1
