@@ -195,7 +195,7 @@ def classify_triangles_part(part, n_parts, clip, screen, fixed, outcode, triangl
     row_bin_shift gives it), and a face adds its screen area plus setup_pixels, spread evenly over
     the bins its rows reach (from which the pipeline splits the rows between threads:
     bands.work_balanced_bounds); with 0 columns, not computed. A shift, not a division: two integer
-    divisions a drawn face made the bunny's classification 0.35 ms (30%) slower.
+    divisions a drawn face made the bunny's cull-and-clip stage 0.35 ms (30%) slower.
     screen: (k, 4) project_vertices' screen positions (column 2: z_ndc).
 
     Facing, as OpenGL decides it: for a triangle drawn as it is, from the signed area of its
