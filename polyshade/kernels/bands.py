@@ -88,9 +88,9 @@ def work_balanced_bounds(row_work, rows_per_bin, height, n_bands):
 
     row_work: (bins,) float64, the work of each bin of rows (bin k is rows [k * rows_per_bin,
     (k + 1) * rows_per_bin) of the `height`; clip.classify_triangles' chunk_row_work summed over
-    chunks), taken as spread evenly over its rows. Uniform bounds when there is no work. With a band a thread, a
-    mesh that covers more rows in one half of the image keeps every thread busy: the Stanford
-    bunny at 1080p has 2.2 times the pixels in its lower half.
+    chunks), taken as spread evenly over its rows. Uniform bounds when there is no work. With a band
+    a thread, a mesh that covers more rows in one half of the image keeps every thread busy: the
+    Stanford bunny at 1080p has 2.2 times the pixels in its lower half.
     """
     total = float(row_work.sum())
     if not total > 0.0 or n_bands <= 1:
@@ -102,8 +102,8 @@ def work_balanced_bounds(row_work, rows_per_bin, height, n_bands):
     bounds[0], bounds[n_bands] = 0, height
     for b in range(1, n_bands):
         target = total * b / n_bands
-        k = min(int(np.searchsorted(cumulative, target, side="left")), bins) - 1  # cum[k] < target <= cum[k + 1]
-        k = max(k, 0)
+        # The bin k with cumulative[k] < target <= cumulative[k + 1].
+        k = min(max(int(np.searchsorted(cumulative, target, side="left")) - 1, 0), bins - 1)
         fraction = (target - cumulative[k]) / row_work[k] if row_work[k] > 0.0 else 0.0
         bounds[b] = int(round(edges[k] + fraction * (edges[k + 1] - edges[k])))
     return np.maximum.accumulate(np.clip(bounds, 0, height))

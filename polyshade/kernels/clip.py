@@ -224,8 +224,6 @@ def classify_triangles_part(part, n_parts, clip, screen, fixed, outcode, triangl
         row_work = chunk_row_work[chunk]
         for k in range(row_work.shape[0]):
             row_work[k] = 0.0
-        open_bin = -1  # the bin whose work open_work sums, not yet added to row_work
-        open_work = 0.0
         for f in range(chunk_status.shape[0]):
             a = tris[f, 0]
             b = tris[f, 1]
@@ -278,15 +276,7 @@ def classify_triangles_part(part, n_parts, clip, screen, fixed, outcode, triangl
                             bin1 = (row1 - 1) >> bin_shift
                             work = abs(area2) / (2.0 * SUBPIXEL * SUBPIXEL) + setup_pixels
                             if bin0 == bin1:
-                                # Summed in a register while the faces stay in one bin: adding each
-                                # to row_work chained every face on the last one's store (ico8 on two
-                                # threads: 0.3-0.7 ms more classification).
-                                if bin0 != open_bin:
-                                    if open_bin >= 0:
-                                        row_work[open_bin] += open_work
-                                    open_bin = bin0
-                                    open_work = 0.0
-                                open_work += work
+                                row_work[bin0] += work
                             else:
                                 share = work / (bin1 - bin0 + 1)
                                 for k in range(bin0, bin1 + 1):
@@ -297,8 +287,6 @@ def classify_triangles_part(part, n_parts, clip, screen, fixed, outcode, triangl
                         box_row1 = max(box_row1, row1)
             chunk_status[f] = s
             chunk_counts[chunk, s] += 1
-        if open_bin >= 0:
-            row_work[open_bin] += open_work
         chunk_extent[chunk, EXTENT_AREA] = area / (2.0 * SUBPIXEL * SUBPIXEL)
         chunk_extent[chunk, EXTENT_COL0] = box_col0
         chunk_extent[chunk, EXTENT_COL1] = box_col1
