@@ -175,10 +175,10 @@ def raster_rows(row_lo, row_hi, bin_tris, bin_lo, bin_hi, screen, fixed, extra_s
     channels kept them in memory and reloaded them after every store. Two common cases walk a span
     once, testing depth and storing every channel in the same loop, with their planes set up in
     scalars: Gouraud's three channels into the framebuffer (direct_rgb) and six channels into the
-    G-buffer (Phong's normal and position), in one sweep; both write the bits the general loops do. A triangle's rows are one
-    loop, written out here rather than in a function called per triangle (the call, with its 30
-    arguments, cost as much as the pixels of a small triangle). Counts are kept in locals and
-    returned.
+    G-buffer (Phong's normal and position), in one sweep; both write the bits the general loops
+    do. A triangle's rows are one loop, written out here rather than in a function called per
+    triangle (the call, with its 30 arguments, cost as much as the pixels of a small triangle).
+    Counts are kept in locals and returned.
     """
     width = depth.shape[1]
     n_channels = channels.shape[1]
@@ -371,7 +371,7 @@ def raster_rows(row_lo, row_hi, bin_tris, bin_lo, bin_hi, screen, fixed, extra_s
                         # Six channels into the G-buffer: as the RGB sweep, with the triangle id and
                         # channel values in place of 8-bit colours (the same values as the loops
                         # below would store). ico7 Phong at 1080p, one thread: 38.8-40.9 ms a frame
-                        # against 42.6-44.2; a first run compiles raster_rows about 0.7 s longer. One
+                        # against 42.6-44.2; a first run compiles raster_rows 0.5-0.7 s longer. One
                         # loop for both sweeps, with a branch on the store, compiled 0.5 s less but
                         # cost the Gouraud raster 3-5%.
                         band_covered += i1 - i0
