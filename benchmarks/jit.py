@@ -2,8 +2,10 @@
 
 A fresh Python process with NUMBA_CACHE_DIR set to a new, empty temporary folder renders each mode
 once (cold: compiles every kernel it needs), then once more (warm); a second fresh process with the
-same, now filled, cache does the same (loading from the cache). Reported: the import time, each
-mode's first frame (compile or cache load + frame) and its second frame.
+same, now filled, cache does the same (loading from the cache). That pair runs COLD_RUNS times,
+each with its own empty folder; reported is the pair whose cold process took the median wall
+time (the import time, each mode's first frame, compile or cache load + frame, and its second
+frame), and the range of all of them.
 """
 import json
 import os
@@ -50,12 +52,23 @@ def _child(cache_dir, threads):
     return data
 
 
+# Cold processes a run: one moved by up to 2 s with the machine's other load (9.3-11.5 s over five
+# full runs of nearly the same code on 2026-12-13).
+COLD_RUNS = 3
+
+
 def run(threads=common.DEFAULT_THREADS):
-    with tempfile.TemporaryDirectory(prefix="polyshade-jit-") as cache:
-        cold = _child(cache, threads)
-        warm = _child(cache, threads)
-    common.log(f"  jit: cold process {cold['process_wall_s']:.1f} s, warm-cache process {warm['process_wall_s']:.1f} s")
-    return {"cold": cold, "warm_cache": warm}
+    pairs = []
+    for _ in range(COLD_RUNS):
+        with tempfile.TemporaryDirectory(prefix="polyshade-jit-") as cache:
+            pairs.append((_child(cache, threads), _child(cache, threads)))
+    pairs.sort(key=lambda pair: pair[0]["process_wall_s"])
+    cold, warm = pairs[len(pairs) // 2]
+    cold_walls = [c["process_wall_s"] for c, _ in pairs]
+    warm_walls = sorted(w["process_wall_s"] for _, w in pairs)
+    common.log(f"  jit: cold process {cold['process_wall_s']:.1f} s ({min(cold_walls):.1f}-{max(cold_walls):.1f}), "
+               f"warm-cache process {warm['process_wall_s']:.1f} s")
+    return {"cold": cold, "warm_cache": warm, "cold_walls_s": cold_walls, "warm_walls_s": warm_walls}
 
 
 def table(result):
@@ -66,4 +79,8 @@ def table(result):
         rows.append([f"first `{mode}` frame (256x256, ico3)", f"{c['first_s']:.2f}", f"{c['second_s'] * 1e3:.1f} ms",
                      f"{w['first_s']:.2f}", f"{w['second_s'] * 1e3:.1f} ms"])
     rows.append(["whole process (wall)", f"{cold['process_wall_s']:.2f}", "-", f"{warm['process_wall_s']:.2f}", "-"])
+    if len(result.get("cold_walls_s", ())) > 1:
+        cw, ww = result["cold_walls_s"], result["warm_walls_s"]
+        rows.append([f"whole process, all {len(cw)} runs (wall)", f"{min(cw):.2f}-{max(cw):.2f}", "-",
+                     f"{min(ww):.2f}-{max(ww):.2f}", "-"])
     return markdown_table(["step", "empty cache: s", "then again", "filled cache: s", "then again"], rows)

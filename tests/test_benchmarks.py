@@ -117,3 +117,22 @@ def test_plots_written_or_skipped(quick_run):
     for p in pngs:
         assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
         assert p.stat().st_size < 400_000, p.name
+
+
+def test_jit_reports_the_median_cold_process_and_the_range(monkeypatch):
+    from benchmarks import jit
+
+    walls = iter([9.0, 0.5, 11.0, 0.7, 10.0, 0.6])  # cold, warm, cold, warm, ...
+
+    def fake_child(cache_dir, threads):
+        wall = next(walls)
+        modes = {m: {"first_s": wall / 4, "second_s": 0.001} for m in ("none", "flat", "gouraud", "phong")}
+        return {"import_s": 0.3, "modes": modes, "total_s": wall, "process_wall_s": wall}
+
+    monkeypatch.setattr(jit, "_child", fake_child)
+    monkeypatch.setattr(jit, "COLD_RUNS", 3)
+    result = jit.run(2)
+    assert result["cold"]["process_wall_s"] == 10.0 and result["warm_cache"]["process_wall_s"] == 0.6
+    table = jit.table(result)
+    assert "| whole process (wall) | 10.00 | - | 0.60 | - |" in table
+    assert "| whole process, all 3 runs (wall) | 9.00-11.00 | - | 0.50-0.70 | - |" in table
