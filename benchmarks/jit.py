@@ -52,7 +52,7 @@ def _child(cache_dir, threads):
     return data
 
 
-# Cold processes a run: one moved by up to 2 s with the machine's other load (9.3-11.5 s over five
+# Cold processes a run: one moved by up to 2 s with the machine's other load (9.3-11.5 s over six
 # full runs of nearly the same code on 2026-12-13).
 COLD_RUNS = 3
 
