@@ -138,14 +138,12 @@ def main(argv=None):
             log("JIT compile time (fresh processes, empty NUMBA_CACHE_DIR) ...")
             j = jit.run(args.threads)
             data["jit"] = j
-            text = (header("JIT compile time") + jit.__doc__.strip() + "\n\n" + jit.table(j)
-                    + "\nEach mode's first frame compiles what that mode adds to the kernels the modes before it "
-                      "compiled (order: none, flat, gouraud, phong).\n")
+            text = header("JIT compile time") + jit.__doc__.strip() + "\n\n" + jit.table(j)
             write(out / "jit.md", text)
             report["sections"].append(("JIT compile time", jit.table(j), "jit.md"))
             report["timings"]["jit"] = time.perf_counter() - t0
         elif "jit" in parts:
-            log("JIT compile time: skipped in quick mode (a fresh process compiling everything takes ~15 s); "
+            log("JIT compile time: skipped in quick mode (nine fresh processes, six of them compiling everything); "
                 "run --full or --parts jit --full")
 
     with _part(report, 'process', out):

@@ -169,6 +169,9 @@ class Mesh:
         key = validate_shading_options(self, normals, crease_angle, orient_outward)
         cached = self._shading_cache.get(key)
         if cached is None:
+            from polyshade.precompile import ensure_compiled
+
+            ensure_compiled()  # the normal kernels are the first a render compiles
             cached = build_shading_mesh(self, *key)
             self._shading_cache[key] = cached
         return cached

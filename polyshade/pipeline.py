@@ -9,7 +9,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import scratch, workers
+from . import precompile, scratch, workers
 from .camera import view_projection
 from .errors import MeshError, SceneError
 from .image import quantize, to_output
@@ -227,6 +227,7 @@ def render_frame(mesh, scene, threads=None, aovs=(), output="float"):
         raise SceneError(f"unknown output {sorted(unknown)[0]!r}; choose from {', '.join(AOVS)}")
     if scene.vertex_colors and mesh.vertex_colors is None:
         raise MeshError(f"{mesh.path}: the mesh has no vertex colours (vertex_colors needs them)")
+    precompile.ensure_compiled()  # a first run on a cold cache: on two cores (once per process)
     with workers.threads(threads):  # this frame only, this calling thread only
         return _render(mesh, scene, aovs, quantized)
 

@@ -122,17 +122,22 @@ def test_plots_written_or_skipped(quick_run):
 def test_jit_reports_the_median_cold_process_and_the_range(monkeypatch):
     from benchmarks import jit
 
-    walls = iter([9.0, 0.5, 11.0, 0.7, 10.0, 0.6])  # cold, warm, cold, warm, ...
+    walls = iter([9.0, 0.5, 12.0, 11.0, 0.7, 14.0, 10.0, 0.6, 13.0])  # cold, warm, one process, cold, ...
+    jobs_asked = []
 
-    def fake_child(cache_dir, threads):
+    def fake_child(cache_dir, threads, compile_jobs=None):
         wall = next(walls)
-        modes = {m: {"first_s": wall / 4, "second_s": 0.001} for m in ("none", "flat", "gouraud", "phong")}
-        return {"import_s": 0.3, "modes": modes, "total_s": wall, "process_wall_s": wall}
+        jobs_asked.append(compile_jobs)
+        modes = {m: {"first_s": 0.01, "second_s": 0.001} for m in ("none", "flat", "gouraud", "phong")}
+        return {"import_s": 0.3, "prepare_s": wall - 0.4, "modes": modes, "total_s": wall, "process_wall_s": wall}
 
     monkeypatch.setattr(jit, "_child", fake_child)
     monkeypatch.setattr(jit, "COLD_RUNS", 3)
     result = jit.run(2)
+    assert jobs_asked == [None, None, 1] * 3
     assert result["cold"]["process_wall_s"] == 10.0 and result["warm_cache"]["process_wall_s"] == 0.6
+    assert result["serial"]["process_wall_s"] == 13.0
     table = jit.table(result)
-    assert "| whole process (wall) | 10.00 | - | 0.60 | - |" in table
-    assert "| whole process, all 3 runs (wall) | 9.00-11.00 | - | 0.50-0.70 | - |" in table
+    assert "| whole process (wall) | 10.00 | - | 0.60 | - | 13.00 |" in table
+    assert "| mesh normals (on an empty cache: compiling every kernel) | 9.60 | - | 0.20 | - | 12.60 |" in table
+    assert "| whole process, all 3 runs (wall) | 9.00-11.00 | - | 0.50-0.70 | - | 12.00-14.00 |" in table
