@@ -27,7 +27,10 @@ class Frame:
     """Everything one render produced.
 
     intensity: (H, W, 3) float64 linear RGB, unclamped, background where not covered.
-    coverage: (H, W) bool. depth: (H, W) float64 z_ndc of the visible surface (inf where not covered).
+    depth: (H, W) float64 z_ndc of the visible surface (+inf where not covered; at most 1 where
+    covered: the edge walker draws no sample beyond the far plane). coverage: (H, W) bool, depth
+    <= 1, made on first use (a render to an image file never reads it: at 1080p the pass over the
+    frame's depth was 4-5% of an ico7 Gouraud frame).
     camera: the resolved camera (auto-framing made explicit). stats: counts and per-stage seconds
     (for Phong the "raster" stage includes the lighting: kernels/bands.py draws and lights each band
     in turn, and "shade" is what follows).
@@ -38,13 +41,19 @@ class Frame:
     was asked for output="uint8".
     """
 
-    intensity: np.ndarray
-    coverage: np.ndarray
+    intensity: np.ndarray | None
     depth: np.ndarray
     camera: object
     stats: dict = field(default_factory=dict)
     normal: np.ndarray | None = None
     image: np.ndarray | None = None
+    _coverage: np.ndarray | None = field(default=None, repr=False, compare=False)
+
+    @property
+    def coverage(self) -> np.ndarray:
+        if self._coverage is None:
+            self._coverage = self.depth <= 1.0
+        return self._coverage
 
 
 class _StageTimer:
@@ -352,26 +361,25 @@ def _render(mesh, scene, aovs, quantized):
     depth = scratch.take_output("depth", (height, width))
     tri_id = scratch.take("tri_id", (height, width), np.int32)
     gbuf = scratch.take("gbuf", (height, 0 if direct or banded else n_channels, width))
-    counters = np.zeros((n_bands, 2), np.int64)
+    counters = np.zeros((n_bands, 3), np.int64)
     if quantized:
         intensity, image = np.empty((1, 1, 3)), scratch.take_output("image", (height, width, 3), np.uint8)
     else:
         intensity, image = scratch.take_output("intensity", (height, width, 3)), np.empty((1, 1, 3), np.uint8)
     background = np.asarray(scene.background, dtype=np.float64)
     normal = scratch.take_output("normal", (height, width, 3)) if "normal" in aovs else None
-    coverage = scratch.take_output("coverage", (height, width), bool)
     if banded:
         # The raster stage's time then includes the lighting (the shade stage's work for Phong).
         bands.draw_phong(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels,
                          extra_channels_back, draw_tris, draw_face, draw_facing, draw_rows, scene.perspective_correct,
                          visibility_pass, n_bands, n_parts, depth, tri_id, counters, layout.normal, layout.position,
                          layout.color, material_color(material), shading.face_normals, material, lights, background,
-                         quantized, intensity, image, normal, coverage)
+                         quantized, intensity, image, normal)
     else:
         bands.rasterize(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels,
                         extra_channels_back, draw_tris, draw_facing, draw_rows, scene.perspective_correct,
                         visibility_pass, n_bands, depth, tri_id, gbuf, counters, image if direct else None,
-                        background, n_parts, coverage, band_rows)
+                        background, n_parts, band_rows)
     timer.lap("raster")
 
     # 5. shade stage: every pixel written once (already, by the raster stage, for Phong and direct Gouraud).
@@ -395,7 +403,7 @@ def _render(mesh, scene, aovs, quantized):
                                       normal)
     timer.lap("shade")
 
-    covered = int(np.count_nonzero(coverage))  # (sum() would first cast H x W bools to int64)
+    covered = int(counters[:, 2].sum())
     stats = {
         "triangles_in": int(n_faces),
         "outside_view": int(n_status[clip_kernels.ST_OUTSIDE]),
@@ -418,9 +426,8 @@ def _render(mesh, scene, aovs, quantized):
         "seconds": timer.seconds,
     }
     if quantized:
-        return Frame(intensity=None, coverage=coverage, depth=depth, camera=camera, stats=stats, normal=normal,
-                     image=image)
-    return Frame(intensity=intensity, coverage=coverage, depth=depth, camera=camera, stats=stats, normal=normal)
+        return Frame(intensity=None, depth=depth, camera=camera, stats=stats, normal=normal, image=image)
+    return Frame(intensity=intensity, depth=depth, camera=camera, stats=stats, normal=normal)
 
 
 def _flat_colors(shading, surface_colors, draw_face, draw_facing, material, lights):

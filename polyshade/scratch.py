@@ -12,7 +12,7 @@ Two kinds:
 
 - take() / take_range(): work arrays that never leave render_frame, valid until the same thread
   takes the same name again;
-- take_output(): the arrays a Frame hands out (depth, coverage, the image). A buffer is reused only
+- take_output(): the arrays a Frame hands out (depth, the image, the normal output). A buffer is reused only
   when nothing outside this module references it any more (no Frame, no view of it is alive), so a
   frame the caller keeps is never written to; up to OUTPUT_BUFFERS of them a name, so that a
   caller keeping the last two frames while it renders the next (the thread benchmark keeps one of

@@ -30,7 +30,7 @@ def raster(xy, tris, width, height, z=None, inv_w=None, channels=None, perspecti
     depth = np.full((height, width), np.inf)
     tri_id = np.full((height, width), -1, np.int32)
     gbuf = np.zeros((height, n_channels, width))
-    counters = np.zeros((n_bands, 2), np.int64)
+    counters = np.zeros((n_bands, 3), np.int64)
     fixed = snap_np(xy)
     # Each triangle's row range as the classifier gives it: rows whose centre lies in [min y, max y],
     # in fixed point (256 per pixel, centres at +128), clamped to the image.

@@ -335,6 +335,33 @@ def test_gouraud_written_straight_to_8_bits_equals_the_float_path(sphere, monkey
     assert np.array_equal(direct.coverage, floats.coverage)  # from depth, or from ids with the visibility pass
 
 
+@pytest.mark.parametrize("mode", ["none", "flat", "gouraud", "phong"])
+@pytest.mark.parametrize("visibility", ["never", "always"])
+@pytest.mark.parametrize("output", ["float", "uint8"])
+def test_the_counted_coverage_is_the_covered_pixels(mode, visibility, output, monkeypatch, every_part_split):
+    # The edge walker counts a pixel when a triangle first sets its depth, in every sweep that writes
+    # depth (Gouraud's direct RGB, Phong's six channels, the general loop, the visibility pass), and
+    # the frame's coverage is made from depth on first use. 8 layers drawn back to front overwrite
+    # every pixel several times; the eye inside the sphere clips it.
+    import polyshade.pipeline as pipeline
+    from polyshade.primitives import icosphere
+
+    monkeypatch.setattr(pipeline, "VISIBILITY_PASS", visibility)
+    zs = np.linspace(-1.5, 0.0, 8)
+    layers = Mesh.from_arrays(
+        np.concatenate([[[-1, -1, z], [1, -1, z], [1, 1, z], [-1, 1, z]] for z in zs]).astype(float),
+        np.concatenate([[[4 * k, 4 * k + 1, 4 * k + 2], [4 * k, 4 * k + 2, 4 * k + 3]] for k in range(8)]))
+    sphere = Mesh.from_arrays(*icosphere(2))
+    for mesh, extra in ((layers, {}), (sphere, {"cull": "none", "camera": {"eye": [0.0, 0.1, 0.6], "near": 0.05}})):
+        for threads in (1, 3):
+            frame = render_frame(mesh, _scene(mode, size=(97, 61), **extra), output=output, threads=threads)
+            covered = np.isfinite(frame.depth)
+            assert 0 < covered.sum() and frame.stats["pixels_covered"] == covered.sum()
+            assert np.array_equal(frame.coverage, covered) and frame.coverage is frame.coverage
+            assert frame.stats["samples_written"] >= frame.stats["pixels_covered"]
+            assert frame.stats["overdraw"] == frame.stats["samples_covered"] / covered.sum()
+
+
 @pytest.mark.parametrize("threads", [1, 3])
 @pytest.mark.parametrize("with_colors", [False, True])
 def test_flat_face_points_are_numpys_means_bit_for_bit(threads, with_colors, monkeypatch):

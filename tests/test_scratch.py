@@ -149,10 +149,11 @@ def test_a_frame_does_not_depend_on_what_earlier_frames_left_in_the_buffers(mode
             assert np.array_equal(a, b, equal_nan=True), name
     assert stats == {**again.stats, "seconds": stats["seconds"]}
     assert stats["clip_pieces"] > 0 if mesh is FLOOR else stats["clipped"] == 0
-    # The poisoned buffers were the ones reused: the outputs are views of kept buffers.
+    # The poisoned buffers were the ones reused: the outputs are views of kept buffers (all but the
+    # coverage, which the Frame makes from depth when it is first read).
     kept = [b for ring in scratch._pools()[2].values() for b in ring]
     assert all(any(np.shares_memory(getattr(again, name), b) for b in kept)
-               for name in OUTPUTS if getattr(again, name) is not None)
+               for name in OUTPUTS if getattr(again, name) is not None and name != "coverage")
 
 
 def test_a_frame_the_caller_keeps_is_never_written_to():

@@ -28,7 +28,7 @@ from .jit import njit
 
 from .. import scratch
 from ..workers import current_threads, parts_for, run_parts
-from .edgewalk import SCRATCH_ROWS, raster_rows, writes_triangle_ids
+from .edgewalk import SCRATCH_ROWS, raster_rows
 from .lighting import COLUMNS, W_ROWS
 from .shade import phong_rows
 
@@ -139,28 +139,27 @@ def bin_triangles_part(part, n_parts, draw_rows, row_band, per_band, bin_tris):
 
 def rasterize(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels, extra_channels_back,
               draw_tris, draw_facing, draw_rows, perspective, visibility_pass, n_bands, depth, tri_id, gbuf, counters,
-              rgb_8bit=None, background=None, n_parts=None, coverage=None, band_rows=None):
+              rgb_8bit=None, background=None, n_parts=None, band_rows=None):
     """The raster stage into a G-buffer of the whole frame: edgewalk.raster_rows for each of n_bands
     bands, in n_parts parts (default: one per current thread, at most n_bands).
 
-    Arguments as edgewalk.raster_rows'; gbuf: (H, C, W) float64; counters: (n_bands, 2) int64,
-    each band's counts. rgb_8bit: None, or the (H, W, 3) uint8 framebuffer to write the three
+    Arguments as edgewalk.raster_rows'; gbuf: (H, C, W) float64; counters: (n_bands, 3) int64,
+    each band's counts (raster_rows' three). rgb_8bit: None, or the (H, W, 3) uint8 framebuffer to write the three
     channels to directly (raster_rows' direct_rgb), with background (3,) for the pixels no
     triangle covers; tri_id is then filled only if edgewalk.writes_triangle_ids() says so.
-    coverage: None, or (H, W) bool to get the frame's coverage (each part fills its bands' rows).
     band_rows: None (bands of equal height), or (n_bands + 1,) int64 row bounds (work_balanced_bounds).
     """
     direct = rgb_8bit is not None
     _draw(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels, extra_channels_back,
           draw_tris, None, draw_facing, draw_rows, perspective, visibility_pass, n_bands, n_parts, depth, tri_id,
           counters, gbuf[None], False, direct, rgb_8bit if direct else _NO_FRAMEBUFFER,
-          background if direct else _NO_BACKGROUND, None, coverage, band_rows)
+          background if direct else _NO_BACKGROUND, None, band_rows)
 
 
 def draw_phong(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels, extra_channels_back,
                draw_tris, draw_face, draw_facing, draw_rows, perspective, visibility_pass, n_bands, n_parts, depth,
                tri_id, counters, normal_at, position_at, color_at, colors, face_normals, material, lights,
-               background, quantized, out, out_8bit, normal_out, coverage=None):
+               background, quantized, out, out_8bit, normal_out):
     """The raster and shade stages of a Phong frame: each of n_bands bands (see rows_per_band) is
     drawn (edgewalk.raster_rows) into its part's band G-buffer and then lit from it
     (shade.phong_rows), in n_parts parts on the current threads.
@@ -174,12 +173,12 @@ def draw_phong(screen, fixed, extra_screen, extra_fixed, channels, channels_back
     lighting = (normal_at, position_at, color_at, colors, face_normals, material, lights, quantized, out, normal_out)
     _draw(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels, extra_channels_back,
           draw_tris, draw_face, draw_facing, draw_rows, perspective, visibility_pass, n_bands, n_parts, depth, tri_id,
-          counters, gbufs, True, False, out_8bit, background, lighting, coverage, None)
+          counters, gbufs, True, False, out_8bit, background, lighting, None)
 
 
 def _draw(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels, extra_channels_back,
           draw_tris, draw_face, draw_facing, draw_rows, perspective, visibility_pass, n_bands, n_parts, depth, tri_id,
-          counters, gbufs, banded, direct, image, background, lighting, coverage, band_rows):
+          counters, gbufs, banded, direct, image, background, lighting, band_rows):
     height, width = depth.shape
     n_parts = min(n_bands, current_threads() if n_parts is None else n_parts)
     band_rows = uniform_bounds(height, n_bands) if band_rows is None else band_rows
@@ -200,13 +199,13 @@ def _draw(screen, fixed, extra_screen, extra_fixed, channels, channels_back, ext
     run_parts(_draw_part, n_parts, _BandQueue(n_bands), band_rows, bin_lo, bin_hi, bin_tris, screen, fixed,
               extra_screen, extra_fixed, channels, channels_back, extra_channels, extra_channels_back, draw_tris,
               draw_face, draw_facing, draw_rows, perspective, visibility_pass, depth, tri_id, counters, gbufs, banded,
-              direct, image, background, channel_scratch, span_scratch, lighting, work, coverage)
+              direct, image, background, channel_scratch, span_scratch, lighting, work)
 
 
 def _draw_part(part, n_parts, bands, band_rows, bin_lo, bin_hi, bin_tris, screen, fixed, extra_screen, extra_fixed,
                channels, channels_back, extra_channels, extra_channels_back, draw_tris, draw_face, draw_facing,
                draw_rows, perspective, visibility_pass, depth, tri_id, counters, gbufs, banded, direct, image,
-               background, channel_scratch, span_scratch, lighting, work, coverage):
+               background, channel_scratch, span_scratch, lighting, work):
     """The bands of the frame that `bands` (a _BandQueue) hands this part, in turn until none is left
     (polyshade.workers.run_parts runs the parts on their threads; the kernels release the GIL).
 
@@ -217,9 +216,7 @@ def _draw_part(part, n_parts, bands, band_rows, bin_lo, bin_hi, bin_tris, screen
     drawn). direct, image (H, W, 3) uint8, background: raster_rows' direct_rgb, rgb_8bit,
     background. lighting: None, or phong_rows' arguments normal_at ... normal_out (image is its
     out_8bit): light each band right after drawing it. channel_scratch, span_scratch, work:
-    (n_parts, ...), each part's rows. coverage: None, or (H, W) bool, set for each band's rows
-    once it is drawn (on the part's thread: numpy releases the GIL). Other arguments as
-    edgewalk.raster_rows'.
+    (n_parts, ...), each part's rows. Other arguments as edgewalk.raster_rows'.
 
     A Python loop, calling the raster and shade kernels once a band (about 3 us a call, 0.3 ms for
     the 60 bands of a 1080p Phong frame): one kernel calling both compiled 3 s longer on a first
@@ -232,7 +229,6 @@ def _draw_part(part, n_parts, bands, band_rows, bin_lo, bin_hi, bin_tris, screen
         want_normal = normal_out is not None
         normal_out = normal_out if want_normal else _NO_NORMALS
         lit_rows = work[part]  # phong_rows' working rows
-    ids_written = _python(writes_triangle_ids)(direct, visibility_pass)
     for band in iter(bands.take, -1):
         row_lo = int(band_rows[band])
         row_hi = int(band_rows[band + 1])
@@ -245,11 +241,6 @@ def _draw_part(part, n_parts, bands, band_rows, bin_lo, bin_hi, bin_tris, screen
             phong_rows(row_lo, row_hi, tri_id, gbuf, gbuf_row0, normal_at, position_at, color_at, colors, draw_face,
                        draw_facing, face_normals, material, lights, background, quantized, out, image, want_normal,
                        normal_out, lit_rows)
-        if coverage is not None:
-            if ids_written:
-                np.greater_equal(tri_id[row_lo:row_hi], 0, out=coverage[row_lo:row_hi])
-            else:  # depth is +inf where nothing was drawn, and at most 1 where something was
-                np.less_equal(depth[row_lo:row_hi], 1.0, out=coverage[row_lo:row_hi])
 
 
 class _BandQueue:
@@ -268,12 +259,6 @@ class _BandQueue:
                 return -1
             self._next = band + 1
             return band
-
-
-def _python(kernel):
-    """The Python function of a kernel, to call from Python without compiling a signature for it (the
-    function itself when NUMBA_DISABLE_JIT=1 left it plain)."""
-    return getattr(kernel, "py_func", kernel)
 
 
 # Placeholders for the arguments a frame does not use.

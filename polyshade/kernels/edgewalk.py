@@ -135,7 +135,8 @@ def raster_rows(row_lo, row_hi, bin_tris, bin_lo, bin_hi, screen, fixed, extra_s
                 channels_back, extra_channels, extra_channels_back, draw_tris, draw_facing, draw_rows, perspective,
                 visibility_pass, depth, tri_id, gbuf, gbuf_row0, direct_rgb, background, rgb_8bit, own, span_w):
     """Rasterize the draw list into rows [row_lo, row_hi) of the depth buffer, triangle-id buffer and
-    channel buffer. Returns (samples covered, samples that passed the depth test).
+    channel buffer. Returns (samples covered, samples that passed the depth test, pixels covered: those
+    whose depth a triangle first set, the frame's coverage count without a pass over the frame).
 
     bin_tris[bin_lo:bin_hi]: int32 draw-list indices, in draw order, of the triangles to walk: those
     that reach these rows (kernels/bands.py bins them), or all of them (0, 1, ..., T - 1; the walk
@@ -203,6 +204,7 @@ def raster_rows(row_lo, row_hi, bin_tris, bin_lo, bin_hi, screen, fixed, extra_s
     dqdy = own[5]
     band_covered = 0
     band_written = 0
+    band_pixels = 0
     n_sweeps = 2 if visibility_pass and n_channels else 1
     for k in range(n_sweeps):
         sweep = SWEEP_ALL if n_sweeps == 1 else (SWEEP_DEPTH if k == 0 else SWEEP_CHANNELS)
@@ -332,6 +334,7 @@ def raster_rows(row_lo, row_hi, bin_tris, bin_lo, bin_hi, screen, fixed, extra_s
                     iw = w0 + dw_dx * px + dw_dy * py
                     # Every interpolated quantity is a scalar here, so that it stays in a register.
                     passed = 0
+                    fresh = 0  # pixels this span covers first (their depth was still +inf)
                     if sweep == SWEEP_CHANNELS:
                         # The pixels of the span this triangle won in the depth sweep; their w as it gave them.
                         for i in range(i0, i1):
@@ -353,19 +356,23 @@ def raster_rows(row_lo, row_hi, bin_tris, bin_lo, bin_hi, screen, fixed, extra_s
                         dz = dz_dx
                         diw = dw_dx
                         for i in range(i0, i1):
-                            if z < depth[row, i] and z <= 1.0:
+                            behind = depth[row, i]
+                            if z < behind and z <= 1.0:
                                 depth[row, i] = z
                                 w = 1.0 / iw
                                 rgb_8bit[row, i, 0] = quantize_value(c0 * w)
                                 rgb_8bit[row, i, 1] = quantize_value(c1 * w)
                                 rgb_8bit[row, i, 2] = quantize_value(c2 * w)
                                 passed += 1
+                                if behind == np.inf:
+                                    fresh += 1
                             z += dz
                             iw += diw
                             c0 += d0
                             c1 += d1
                             c2 += d2
                         band_written += passed
+                        band_pixels += fresh
                         passed = 0  # written: the loops over the pixels won have nothing left to do
                     elif six_sweep:
                         # Six channels into the G-buffer: as the RGB sweep, with the triangle id and
@@ -391,7 +398,8 @@ def raster_rows(row_lo, row_hi, bin_tris, bin_lo, bin_hi, screen, fixed, extra_s
                         diw = dw_dx
                         grow = row - gbuf_row0
                         for i in range(i0, i1):
-                            if z < depth[row, i] and z <= 1.0:
+                            behind = depth[row, i]
+                            if z < behind and z <= 1.0:
                                 depth[row, i] = z
                                 tri_id[row, i] = t
                                 w = 1.0 / iw
@@ -402,6 +410,8 @@ def raster_rows(row_lo, row_hi, bin_tris, bin_lo, bin_hi, screen, fixed, extra_s
                                 gbuf[grow, 4, i] = c4 * w
                                 gbuf[grow, 5, i] = c5 * w
                                 passed += 1
+                                if behind == np.inf:
+                                    fresh += 1
                             z += dz
                             iw += diw
                             c0 += d0
@@ -411,6 +421,7 @@ def raster_rows(row_lo, row_hi, bin_tris, bin_lo, bin_hi, screen, fixed, extra_s
                             c4 += d4
                             c5 += d5
                         band_written += passed
+                        band_pixels += fresh
                         passed = 0
                     else:
                         # Depth test; where it passes, depth, triangle id and (for the channels) w.
@@ -420,15 +431,19 @@ def raster_rows(row_lo, row_hi, bin_tris, bin_lo, bin_hi, screen, fixed, extra_s
                         # (w is 1 exactly without perspective: 1/w is the constant plane 1.)
                         keep_w = n_channels > 0 and sweep == SWEEP_ALL
                         for i in range(i0, i1):
-                            if z < depth[row, i] and z <= 1.0:
+                            behind = depth[row, i]
+                            if z < behind and z <= 1.0:
                                 depth[row, i] = z
                                 tri_id[row, i] = t
                                 passed += 1
+                                if behind == np.inf:
+                                    fresh += 1
                                 if keep_w:
                                     span_w[i - i0] = 1.0 / iw
                             z += dz
                             iw += diw
                         band_written += passed
+                        band_pixels += fresh
                     if passed and sweep != SWEEP_DEPTH:
                         # The channels of the pixels won, three at a time: each starts from its plane at the
                         # span's first pixel centre and steps by its x-gradient, as depth did.
@@ -464,4 +479,4 @@ def raster_rows(row_lo, row_hi, bin_tris, bin_lo, bin_hi, screen, fixed, extra_s
                 if sr < 0:
                     sr += sd
                     sq += 1
-    return band_covered, band_written
+    return band_covered, band_written, band_pixels
