@@ -192,45 +192,29 @@ def weld_positions(vertices: np.ndarray) -> np.ndarray:
     """(n,) int32 ids, equal exactly when the positions (n,3) float64 are exactly equal.
 
     Compares bit patterns (after mapping -0.0 to 0.0, which compares equal); ids are numbered in
-    order of first appearance.
+    order of first appearance (kernels/topology.py: a hash table).
     """
+    from polyshade.kernels.topology import table_size, weld_bits
+
     n = len(vertices)
-    if n == 0:
-        return np.zeros(0, dtype=np.int32)
     bits = np.ascontiguousarray(vertices + 0.0).view(np.uint64)  # -0.0 + 0.0 == +0.0
-    order = np.lexsort((bits[:, 2], bits[:, 1], bits[:, 0]))
-    sorted_bits = bits[order]
-    new_run = np.ones(n, dtype=bool)
-    new_run[1:] = np.any(sorted_bits[1:] != sorted_bits[:-1], axis=1)
-    run_id = np.cumsum(new_run) - 1
-    # Renumber runs by their first vertex index so ids follow file order.
-    run_first = np.full(run_id[-1] + 1, n, dtype=np.int64)
-    np.minimum.at(run_first, run_id, order)
-    rank = np.empty_like(run_first)
-    rank[np.argsort(run_first, kind="stable")] = np.arange(len(run_first))
     ids = np.empty(n, dtype=np.int32)
-    ids[order] = rank[run_id]
+    weld_bits(bits, ids, np.full(table_size(n), -1, np.int32), np.empty(n, np.int32))
     return ids
 
 
 def is_closed(welded_triangles: np.ndarray) -> bool:
     """True when, ignoring degenerate triangles, every directed edge occurs once and so does its reverse.
 
-    welded_triangles (m,3) int: triangles in welded ids. A degenerate triangle has two equal ids.
+    welded_triangles (m,3) int: triangles in welded ids (>= 0). A degenerate triangle has two equal ids.
     """
-    t = np.asarray(welded_triangles, dtype=np.int64)
-    keep = (t[:, 0] != t[:, 1]) & (t[:, 1] != t[:, 2]) & (t[:, 0] != t[:, 2])
-    t = t[keep]
-    if len(t) == 0:
-        return False
-    a = t.reshape(-1)
-    b = t[:, [1, 2, 0]].reshape(-1)
-    base = int(a.max()) + 1
-    edges = np.sort(a * base + b)
-    if np.any(edges[1:] == edges[:-1]):  # an edge used twice in the same direction
-        return False
-    reverse = np.sort(b * base + a)
-    return bool(np.array_equal(edges, reverse))
+    from polyshade.kernels.topology import closed_surface
+
+    t = np.ascontiguousarray(welded_triangles, dtype=np.int32)
+    n = int(t.max()) + 1 if t.size else 0
+    return bool(closed_surface(t, np.zeros(n + 1, np.int64), np.zeros(n + 1, np.int64), np.empty(n, np.int64),
+                               np.empty(n, np.int64), np.empty(t.size, np.int32), np.empty(t.size, np.int32),
+                               np.full(n, -1, np.int64)))
 
 
 # --------------------------------------------------------------------------------------------------

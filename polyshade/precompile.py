@@ -28,7 +28,7 @@ import sys
 import threading
 
 # (kernel, its argument types, seconds it took to compile here: the weight that splits the plan).
-# Types: i8/i32/i64/u8/f64/bool scalars; an array is a dtype with [ndim], C-contiguous, and "ro"
+# Types: i8/i32/i64/u8/u64/f64/bool scalars; an array is a dtype with [ndim], C-contiguous, and "ro"
 # when read-only (the mesh's arrays are). The seconds were measured in one process compiling PLAN in
 # order on this 2-core VM (2026-12-13); a kernel's callees count with the first kernel to call them.
 PLAN = (
@@ -36,6 +36,8 @@ PLAN = (
     ("normals.welded_vertex_sums", "i32[1] f64[2] f64[1] f64[2] f64[1] i64[1]", 0.15),
     ("normals.normalize_rows", "f64[2] f64[1]ro f64[2] bool[1]", 0.1),
     ("normals.signed_volume_sum", "f64[2]ro i32[2]ro f64[1]", 0.15),
+    ("topology.weld_bits", "u64[2] i32[1] i32[1] i32[1]", 0.15),
+    ("topology.closed_surface", "i32[2] i64[1] i64[1] i64[1] i64[1] i32[1] i32[1] i64[1]", 0.3),
     ("clip.project_vertices_part", "i64 i64 f64[2]ro f64[2] i64 i64 f64 f64 f64[2] f64[2] i64[2] u8[1]", 0.45),
     ("clip.classify_triangles_part",
      "i64 i64 f64[2] f64[2] i64[2] u8[1] i32[2]ro bool i64 i64 i64 i8[1] i8[1] i32[2] i64[2] f64[2] f64 i64 f64[2]",
@@ -65,7 +67,8 @@ COMPILE_WITH = {"lighting.illuminate_points_part": "shade.phong_rows"}
 # the kernels, Numba's first compile): measured 0.6 s here.
 CHILD_START_S = 0.2
 
-_SCALARS = {"i8": "int8", "i32": "int32", "i64": "int64", "u8": "uint8", "f64": "float64", "bool": "boolean"}
+_SCALARS = {"i8": "int8", "i32": "int32", "i64": "int64", "u8": "uint8", "u64": "uint64", "f64": "float64",
+            "bool": "boolean"}
 
 _done = False
 _lock = threading.Lock()

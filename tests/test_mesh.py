@@ -7,6 +7,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import meshfile_oracle as oracle
 from polyshade.errors import MeshError
@@ -397,6 +399,71 @@ def test_from_arrays_validates_and_is_immutable():
 def test_welding_exact_positions_including_negative_zero():
     mesh = Mesh.from_arrays([[0, 0, 0], [1, 0, 0], [0, 1, 0], [-0.0, 0, 0], [1, 0, 1e-300]], [[0, 1, 2], [3, 4, 2]])
     np.testing.assert_array_equal(mesh.position_ids, [0, 1, 2, 0, 3])
+
+
+def _weld_by_sorting(vertices):
+    """weld_positions' definition through numpy's lexsort (its implementation before the hash table)."""
+    n = len(vertices)
+    if n == 0:
+        return np.zeros(0, dtype=np.int32)
+    bits = np.ascontiguousarray(vertices + 0.0).view(np.uint64)
+    order = np.lexsort((bits[:, 2], bits[:, 1], bits[:, 0]))
+    sorted_bits = bits[order]
+    new_run = np.ones(n, dtype=bool)
+    new_run[1:] = np.any(sorted_bits[1:] != sorted_bits[:-1], axis=1)
+    run_id = np.cumsum(new_run) - 1
+    run_first = np.full(run_id[-1] + 1, n, dtype=np.int64)
+    np.minimum.at(run_first, run_id, order)
+    rank = np.empty_like(run_first)
+    rank[np.argsort(run_first, kind="stable")] = np.arange(len(run_first))
+    ids = np.empty(n, dtype=np.int32)
+    ids[order] = rank[run_id]
+    return ids
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(0, 400), st.integers(1, 50), st.integers(0, 2**32 - 1))
+def test_welding_agrees_with_sorting(n, distinct, seed):
+    from polyshade.mesh import weld_positions
+
+    rng = np.random.default_rng(seed)
+    pool = np.concatenate([rng.normal(size=(distinct, 3)), [[0.0, -0.0, 1.0], [-0.0, 0.0, 1.0], [np.nan, 0, 0],
+                                                            [np.inf, -np.inf, 5e-324]]])
+    vertices = pool[rng.integers(len(pool), size=n)]
+    np.testing.assert_array_equal(weld_positions(vertices), _weld_by_sorting(vertices))
+
+
+def test_welding_a_grid_is_fast_and_exact():
+    # Whole numbers have all-zero low mantissa bits: a weak hash would put them all in one slot.
+    import time
+
+    from polyshade.mesh import weld_positions
+
+    g = np.arange(64, dtype=np.float64)
+    grid = np.stack(np.meshgrid(g, g, g, indexing="ij"), axis=-1).reshape(-1, 3)   # 262,144 points
+    vertices = np.concatenate([grid, grid[::-1]])
+    started = time.perf_counter()
+    ids = weld_positions(vertices)
+    assert time.perf_counter() - started < 5.0
+    np.testing.assert_array_equal(ids[:len(grid)], np.arange(len(grid)))
+    np.testing.assert_array_equal(ids[len(grid):], np.arange(len(grid))[::-1])
+
+
+def test_closed_with_a_vertex_on_every_face():
+    # A cone: every side face shares the apex (one vertex of degree n), the base a fan of its own.
+    import time
+
+    n = 200_000
+    ring = np.arange(n)
+    apex, centre = n, n + 1
+    sides = np.stack([ring, (ring + 1) % n, np.full(n, apex)], axis=1)
+    base = np.stack([(ring + 1) % n, ring, np.full(n, centre)], axis=1)
+    angle = 2 * np.pi * ring / n
+    vertices = np.concatenate([np.stack([np.cos(angle), np.sin(angle), np.zeros(n)], axis=1), [[0, 0, 1], [0, 0, 0]]])
+    started = time.perf_counter()
+    assert Mesh.from_arrays(vertices, np.concatenate([sides, base])).closed
+    assert not Mesh.from_arrays(vertices, np.concatenate([sides, base[1:]])).closed
+    assert time.perf_counter() - started < 5.0
 
 
 def _closed_by_definition(triangles):
