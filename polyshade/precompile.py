@@ -47,7 +47,7 @@ PLAN = (
      "i32[2] u8[1] i64[1]", 0.55),
     ("edgewalk.raster_rows",
      "i64 i64 i32[1] i64 i64 f64[2] i64[2] f64[2] i64[2] f64[2]ro f64[2]ro f64[2] f64[2] i32[2] i8[1] i32[2] "
-     "bool bool f64[2] i32[2] f64[3] i64 bool f64[1] u8[3] f64[2] f64[1]", 3.7),
+     "bool bool f64[2] i32[2] f64[3] i64 bool f64[1] u8[2] f64[2] f64[1]", 3.7),
     ("bands.bin_triangles_part", "i64 i64 i32[2] i32[1] i64[2] i32[1]", 0.15),
     ("shade.resolve_band", "i64 i64 i64 i32[2] f64[3] i64 f64[2] f64[1] bool f64[3] u8[3]", 0.35),
     ("shade.flat_face_points_part", "i64 i64 f64[2]ro i32[2]ro f64[2]ro f64[2]ro i32[1] i8[1] f64[2] f64[2] f64[2]",

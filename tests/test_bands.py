@@ -228,3 +228,15 @@ def test_two_threads_split_an_off_centre_mesh_by_its_work(monkeypatch):
     halves = int(two.coverage[:150].sum()), int(two.coverage[150:].sum())
     assert bounds[1] > 170 and max(halves) > 3 * min(halves)
     assert max(covered) < 1.25 * min(covered), (bounds, covered)
+
+
+def test_the_direct_framebuffer_must_be_contiguous():
+    # The edge walker writes the framebuffer's rows flat, through a reshaped view; a strided array
+    # would be reshaped into a copy and the frame written to nowhere, so it is refused.
+    framebuffer = np.zeros((8, 16, 3), np.uint8)[:, ::2]
+    with pytest.raises(ValueError, match="C-contiguous"):
+        bands.rasterize(np.zeros((3, 4)), np.zeros((3, 2), np.int64), np.zeros((0, 4)), np.zeros((0, 2), np.int64),
+                        np.zeros((3, 3)), np.zeros((3, 3)), np.zeros((0, 3)), np.zeros((0, 3)),
+                        np.zeros((1, 3), np.int32), np.ones(1, np.int8), np.zeros((1, 2), np.int32), True, False, 1,
+                        np.zeros((8, 8)), np.zeros((8, 8), np.int32), np.zeros((8, 0, 8)), np.zeros((1, 3), np.int64),
+                        framebuffer, np.zeros(3))

@@ -144,12 +144,14 @@ def rasterize(screen, fixed, extra_screen, extra_fixed, channels, channels_back,
     bands, in n_parts parts (default: one per current thread, at most n_bands).
 
     Arguments as edgewalk.raster_rows'; gbuf: (H, C, W) float64; counters: (n_bands, 3) int64,
-    each band's counts (raster_rows' three). rgb_8bit: None, or the (H, W, 3) uint8 framebuffer to write the three
-    channels to directly (raster_rows' direct_rgb), with background (3,) for the pixels no
+    each band's counts (raster_rows' three). rgb_8bit: None, or the (H, W, 3) uint8 framebuffer (C-contiguous)
+    to write the three channels to directly (raster_rows' direct_rgb), with background (3,) for the pixels no
     triangle covers; tri_id is then filled only if edgewalk.writes_triangle_ids() says so.
     band_rows: None (bands of equal height), or (n_bands + 1,) int64 row bounds (work_balanced_bounds).
     """
     direct = rgb_8bit is not None
+    if direct and not rgb_8bit.flags.c_contiguous:
+        raise ValueError("rasterize: rgb_8bit must be C-contiguous (the edge walker writes its rows flat)")
     _draw(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels, extra_channels_back,
           draw_tris, None, draw_facing, draw_rows, perspective, visibility_pass, n_bands, n_parts, depth, tri_id,
           counters, gbuf[None], False, direct, rgb_8bit if direct else _NO_FRAMEBUFFER,
@@ -180,6 +182,7 @@ def _draw(screen, fixed, extra_screen, extra_fixed, channels, channels_back, ext
           draw_tris, draw_face, draw_facing, draw_rows, perspective, visibility_pass, n_bands, n_parts, depth, tri_id,
           counters, gbufs, banded, direct, image, background, lighting, band_rows):
     height, width = depth.shape
+    framebuffer_rows = image.reshape(height, 3 * width) if direct else _NO_FRAMEBUFFER_ROWS  # a view
     n_parts = min(n_bands, current_threads() if n_parts is None else n_parts)
     band_rows = uniform_bounds(height, n_bands) if band_rows is None else band_rows
     if n_bands > n_parts:
@@ -199,13 +202,13 @@ def _draw(screen, fixed, extra_screen, extra_fixed, channels, channels_back, ext
     run_parts(_draw_part, n_parts, _BandQueue(n_bands), band_rows, bin_lo, bin_hi, bin_tris, screen, fixed,
               extra_screen, extra_fixed, channels, channels_back, extra_channels, extra_channels_back, draw_tris,
               draw_face, draw_facing, draw_rows, perspective, visibility_pass, depth, tri_id, counters, gbufs, banded,
-              direct, image, background, channel_scratch, span_scratch, lighting, work)
+              direct, framebuffer_rows, image, background, channel_scratch, span_scratch, lighting, work)
 
 
 def _draw_part(part, n_parts, bands, band_rows, bin_lo, bin_hi, bin_tris, screen, fixed, extra_screen, extra_fixed,
                channels, channels_back, extra_channels, extra_channels_back, draw_tris, draw_face, draw_facing,
-               draw_rows, perspective, visibility_pass, depth, tri_id, counters, gbufs, banded, direct, image,
-               background, channel_scratch, span_scratch, lighting, work):
+               draw_rows, perspective, visibility_pass, depth, tri_id, counters, gbufs, banded, direct, framebuffer_rows,
+               image, background, channel_scratch, span_scratch, lighting, work):
     """The bands of the frame that `bands` (a _BandQueue) hands this part, in turn until none is left
     (polyshade.workers.run_parts runs the parts on their threads; the kernels release the GIL).
 
@@ -213,9 +216,9 @@ def _draw_part(part, n_parts, bands, band_rows, bin_lo, bin_hi, bin_tris, screen
     bin_lo, bin_hi (n_bands,) int64, bin_tris: band b walks the triangles bin_tris[bin_lo[b]:bin_hi[b]]
     (bin_triangles' lists, or every triangle). gbufs: (1, H, C, W), the whole frame's G-buffer, or
     with `banded` (n_parts, rows, C, W), a band G-buffer per part (gbufs[part] holds the band being
-    drawn). direct, image (H, W, 3) uint8, background: raster_rows' direct_rgb, rgb_8bit,
-    background. lighting: None, or phong_rows' arguments normal_at ... normal_out (image is its
-    out_8bit): light each band right after drawing it. channel_scratch, span_scratch, work:
+    drawn). direct, framebuffer_rows (H, 3W) uint8 (image's rows, flat), background: raster_rows'
+    direct_rgb, rgb_8bit, background. lighting: None, or phong_rows' arguments normal_at ...
+    normal_out (image, (H, W, 3) uint8, is its out_8bit): light each band right after drawing it. channel_scratch, span_scratch, work:
     (n_parts, ...), each part's rows. Other arguments as edgewalk.raster_rows'.
 
     A Python loop, calling the raster and shade kernels once a band (about 3 us a call, 0.3 ms for
@@ -236,7 +239,7 @@ def _draw_part(part, n_parts, bands, band_rows, bin_lo, bin_hi, bin_tris, screen
         counters[band] = raster_rows(row_lo, row_hi, bin_tris, bin_lo[band], bin_hi[band], screen, fixed, extra_screen,
                                      extra_fixed, channels, channels_back, extra_channels, extra_channels_back,
                                      draw_tris, draw_facing, draw_rows, perspective, visibility_pass, depth, tri_id,
-                                     gbuf, gbuf_row0, direct, background, image, own, span_w)
+                                     gbuf, gbuf_row0, direct, background, framebuffer_rows, own, span_w)
         if lighting is not None:
             phong_rows(row_lo, row_hi, tri_id, gbuf, gbuf_row0, normal_at, position_at, color_at, colors, draw_face,
                        draw_facing, face_normals, material, lights, background, quantized, out, image, want_normal,
@@ -263,6 +266,7 @@ class _BandQueue:
 
 # Placeholders for the arguments a frame does not use.
 _NO_FRAMEBUFFER = np.zeros((1, 1, 3), np.uint8)
+_NO_FRAMEBUFFER_ROWS = np.zeros((1, 3), np.uint8)
 _NO_BACKGROUND = np.zeros(3)
 _NO_NORMALS = np.zeros((1, 1, 3))
 _NO_FACES = np.zeros(0, np.int32)

@@ -166,7 +166,9 @@ def raster_rows(row_lo, row_hi, bin_tris, bin_lo, bin_hi, screen, fixed, extra_s
     shade stage reads a run of pixels at unit stride), untouched where tri_id is -1. Row r of the
     frame is gbuf[r - gbuf_row0]: gbuf may hold just these rows (gbuf_row0 = row_lo).
     direct_rgb: the three channels are the finished linear RGB (Gouraud), and go straight into
-    rgb_8bit (H, W, 3) uint8 as SPEC's 8-bit values, the background (3,) where no triangle covers
+    rgb_8bit (H, 3W) uint8 (the framebuffer's rows, pixel i's RGB at 3i, 3i + 1, 3i + 2: flat rows,
+    so that filling one with the background is a vectorised copy) as SPEC's 8-bit values, the
+    background (3,) where no triangle covers
     a pixel; gbuf is then unused. This skips the G-buffer's 24 bytes a pixel written here and read
     back by the shade stage, which for Gouraud only copied them (the same values, the same bits).
     own: (SCRATCH_ROWS, >= max(C, 1)) float64 and span_w (>= W,) float64: working rows, overwritten.
@@ -189,15 +191,24 @@ def raster_rows(row_lo, row_hi, bin_tris, bin_lo, bin_hi, screen, fixed, extra_s
     bg1 = quantize_value(background[1])
     bg2 = quantize_value(background[2])
     write_ids = writes_triangle_ids(direct_rgb, visibility_pass)
+    # The band's rows start as the background: one loop an array (each a run of vector stores; one
+    # loop storing depth, ids and three bytes a pixel was not vectorised), the framebuffer's rows
+    # copied from the band's first. Filling 1080 rows: 0.78 against 2.10 ms.
     for row in range(row_lo, row_hi):
         for i in range(width):
             depth[row, i] = np.inf
-            if write_ids:
+        if write_ids:
+            for i in range(width):
                 tri_id[row, i] = -1
-            if direct_rgb:
-                rgb_8bit[row, i, 0] = bg0
-                rgb_8bit[row, i, 1] = bg1
-                rgb_8bit[row, i, 2] = bg2
+        if direct_rgb:
+            if row == row_lo:
+                for i in range(width):
+                    rgb_8bit[row, 3 * i] = bg0
+                    rgb_8bit[row, 3 * i + 1] = bg1
+                    rgb_8bit[row, 3 * i + 2] = bg2
+            else:
+                for j in range(3 * width):
+                    rgb_8bit[row, j] = rgb_8bit[row_lo, j]
     vals = own[0:3]
     q0 = own[3]
     dqdx = own[4]
@@ -360,9 +371,9 @@ def raster_rows(row_lo, row_hi, bin_tris, bin_lo, bin_hi, screen, fixed, extra_s
                             if z < behind and z <= 1.0:
                                 depth[row, i] = z
                                 w = 1.0 / iw
-                                rgb_8bit[row, i, 0] = quantize_value(c0 * w)
-                                rgb_8bit[row, i, 1] = quantize_value(c1 * w)
-                                rgb_8bit[row, i, 2] = quantize_value(c2 * w)
+                                rgb_8bit[row, 3 * i] = quantize_value(c0 * w)
+                                rgb_8bit[row, 3 * i + 1] = quantize_value(c1 * w)
+                                rgb_8bit[row, 3 * i + 2] = quantize_value(c2 * w)
                                 passed += 1
                                 if behind == np.inf:
                                     fresh += 1
@@ -458,9 +469,9 @@ def raster_rows(row_lo, row_hi, bin_tris, bin_lo, bin_hi, screen, fixed, extra_s
                                 if tri_id[row, i] == t:
                                     w = span_w[i - i0]
                                     if direct_rgb:
-                                        rgb_8bit[row, i, 0] = quantize_value(c0 * w)
-                                        rgb_8bit[row, i, 1] = quantize_value(c1 * w)
-                                        rgb_8bit[row, i, 2] = quantize_value(c2 * w)
+                                        rgb_8bit[row, 3 * i] = quantize_value(c0 * w)
+                                        rgb_8bit[row, 3 * i + 1] = quantize_value(c1 * w)
+                                        rgb_8bit[row, 3 * i + 2] = quantize_value(c2 * w)
                                     else:
                                         gbuf[row - gbuf_row0, first, i] = c0 * w
                                         gbuf[row - gbuf_row0, first + 1, i] = c1 * w
