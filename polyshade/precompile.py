@@ -210,8 +210,8 @@ def _usable_cores() -> int:
 def _start_child(names):
     """A Python process compiling `names` into the cache, or None when one cannot be started. It
     imports this very package (its folder goes first on PYTHONPATH) and inherits NUMBA_CACHE_DIR."""
-    if not sys.executable:
-        return None
+    if not sys.executable or getattr(sys, "frozen", False):
+        return None  # no interpreter to start (a frozen app's executable is the app itself)
     package_root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     env = dict(os.environ)
     env["PYTHONPATH"] = os.pathsep.join(p for p in (package_root, env.get("PYTHONPATH")) if p)
@@ -222,9 +222,18 @@ def _start_child(names):
         return None
 
 
+# Seconds to wait for the child after this process's own share: its share takes about 6 s here.
+CHILD_TIMEOUT_S = 300
+
+
 def _wait(process) -> bool:
+    """Whether the child finished its kernels; one that hangs is stopped after CHILD_TIMEOUT_S."""
     try:
+        process.communicate(timeout=CHILD_TIMEOUT_S)
+    except subprocess.TimeoutExpired:
+        process.kill()
         process.communicate()
+        return False
     except BaseException:
         process.kill()  # interrupted (Ctrl-C): do not leave a compiler running behind
         process.wait()

@@ -170,3 +170,15 @@ def test_the_default_job_count(monkeypatch, setting, cores, jobs):
     monkeypatch.setenv("POLYSHADE_COMPILE_JOBS", setting)
     monkeypatch.setattr(precompile, "_usable_cores", lambda: cores)
     assert precompile.default_jobs() == jobs
+
+
+def test_a_child_that_hangs_is_stopped(monkeypatch):
+    monkeypatch.setattr(precompile, "CHILD_TIMEOUT_S", 0.5)
+    child = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"], stderr=subprocess.PIPE)
+    assert precompile._wait(child) is False
+    assert child.poll() is not None
+
+
+def test_a_frozen_app_starts_no_child(monkeypatch):
+    monkeypatch.setattr(sys, "frozen", True, raising=False)
+    assert precompile._start_child(["normals.face_normals"]) is None
