@@ -161,12 +161,20 @@ def test_a_part_held_up_leaves_its_bands_to_the_others(sphere, monkeypatch, ever
     caller = threading.get_ident()
     drawn_by = {}
     raster_rows = bands.raster_rows
+    longest_elsewhere = [0.0]
 
     def slow_on_the_caller(row_lo, *args):
+        # The caller's part waits ten times as long as the other part's slowest band so far (at
+        # least 20 ms): a band in pure Python (NUMBA_DISABLE_JIT=1) takes tens of milliseconds on
+        # a busy machine, and a fixed wait would then no longer hold the caller back.
         drawn_by.setdefault(row_lo, []).append(threading.get_ident())
         if threading.get_ident() == caller:
-            time.sleep(0.02)
-        return raster_rows(row_lo, *args)
+            time.sleep(max(0.02, 10 * longest_elsewhere[0]))
+            return raster_rows(row_lo, *args)
+        started = time.perf_counter()
+        result = raster_rows(row_lo, *args)
+        longest_elsewhere[0] = max(longest_elsewhere[0], time.perf_counter() - started)
+        return result
 
     monkeypatch.setattr(bands, "BAND_BYTES", 200 * 60 * 7)   # bands of 5-7 rows
     monkeypatch.setattr(bands, "raster_rows", slow_on_the_caller)
