@@ -20,12 +20,12 @@ def report(message):
 
 def note_first_compile():
     """Before the first render of a fresh install, say once that the kernels are being compiled
-    (7-9 s on two cores here, once: polyshade.precompile). Only on a terminal: scripts and pipes
+    (5.5-13 s on two cores here, once: polyshade.precompile). Only on a terminal: scripts and pipes
     stay quiet."""
     from ..kernels import cache_is_warm
 
     if sys.stderr.isatty() and not cache_is_warm():
-        report("polyshade: compiling the rendering kernels (first run only, about 8 s) ...")
+        report("polyshade: compiling the rendering kernels (first run only, usually under 10 s) ...")
 
 
 def fail_cleanly(command):
