@@ -212,9 +212,8 @@ def is_closed(welded_triangles: np.ndarray) -> bool:
 
     t = np.ascontiguousarray(welded_triangles, dtype=np.int32)
     n = int(t.max()) + 1 if t.size else 0
-    return bool(closed_surface(t, np.zeros(n + 1, np.int64), np.zeros(n + 1, np.int64), np.empty(n, np.int64),
-                               np.empty(n, np.int64), np.empty(t.size, np.int32), np.empty(t.size, np.int32),
-                               np.full(n, -1, np.int64)))
+    return bool(closed_surface(t, np.zeros(n + 1, np.int64), np.empty(n, np.int64), np.empty(n, np.int64),
+                               np.empty(t.size, np.int32), np.empty(t.size, np.int32), np.full(n, -1, np.int64)))
 
 
 # --------------------------------------------------------------------------------------------------

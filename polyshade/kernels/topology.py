@@ -64,16 +64,17 @@ def weld_bits(bits, ids, table, first_vertex):
 
 
 @njit(cache=True)
-def closed_surface(triangles, out_start, in_start, out_fill, in_fill, out_targets, in_sources, mark):
+def closed_surface(triangles, start, out_fill, in_fill, out_targets, in_sources, mark):
     """Whether, ignoring degenerate triangles (two equal ids), every directed edge occurs once and
     its reverse occurs too; False when no triangle is left.
 
-    triangles: (m, 3) int32 ids in [0, n). Working arrays: out_start, in_start (n + 1,) int64, all 0;
-    out_fill, in_fill (n,) int64; out_targets, in_sources (3m,) int32; mark (n,) int64, all -1.
+    triangles: (m, 3) int32 ids in [0, n). Working arrays: start (n + 1,) int64, all 0; out_fill,
+    in_fill (n,) int64; out_targets, in_sources (3m,) int32; mark (n,) int64, all -1.
     The directed edges are bucketed by their first vertex and by their second (two counting
-    sorts). Then for each vertex v: its out-edges' targets are marked, a target marked twice being
-    an edge used twice in one direction; and v is closed when it has as many in-edges as out-edges
-    and every in-edge's source is marked, that is, is also a target. O(edges), with no sort: numba's
+    sorts; a triangle gives each of its corners one edge out and one in, so a vertex has as many
+    of each and the buckets share their bounds). Then for each vertex v: its out-edges' targets
+    are marked, a target marked twice being an edge used twice in one direction; and every
+    in-edge's source must be marked, that is, also be a target. O(edges), with no sort: numba's
     quicksort takes quadratic time on a rotated sorted bucket (a fan's centre: 2.9 s for 200k faces).
     """
     n_ids = mark.shape[0]
@@ -83,46 +84,33 @@ def closed_surface(triangles, out_start, in_start, out_fill, in_fill, out_target
         b = triangles[f, 1]
         c = triangles[f, 2]
         if a != b and b != c and a != c:
-            out_start[a + 1] += 1
-            out_start[b + 1] += 1
-            out_start[c + 1] += 1
-            in_start[b + 1] += 1
-            in_start[c + 1] += 1
-            in_start[a + 1] += 1
+            start[a + 1] += 1
+            start[b + 1] += 1
+            start[c + 1] += 1
             n_edges += 3
     if n_edges == 0:
         return False
     for v in range(n_ids):
-        out_start[v + 1] += out_start[v]
-        in_start[v + 1] += in_start[v]
-        out_fill[v] = out_start[v]
-        in_fill[v] = in_start[v]
+        start[v + 1] += start[v]
+        out_fill[v] = start[v]
+        in_fill[v] = start[v]
     for f in range(triangles.shape[0]):
-        a = triangles[f, 0]
-        b = triangles[f, 1]
-        c = triangles[f, 2]
-        if a != b and b != c and a != c:
-            out_targets[out_fill[a]] = b
-            out_fill[a] += 1
-            out_targets[out_fill[b]] = c
-            out_fill[b] += 1
-            out_targets[out_fill[c]] = a
-            out_fill[c] += 1
-            in_sources[in_fill[b]] = a
-            in_fill[b] += 1
-            in_sources[in_fill[c]] = b
-            in_fill[c] += 1
-            in_sources[in_fill[a]] = c
-            in_fill[a] += 1
+        if triangles[f, 0] != triangles[f, 1] and triangles[f, 1] != triangles[f, 2] and \
+                triangles[f, 0] != triangles[f, 2]:
+            for k in range(3):
+                u = triangles[f, k]
+                w = triangles[f, (k + 1) % 3]
+                out_targets[out_fill[u]] = w
+                out_fill[u] += 1
+                in_sources[in_fill[w]] = u
+                in_fill[w] += 1
     for v in range(n_ids):
-        for i in range(out_start[v], out_start[v + 1]):
+        for i in range(start[v], start[v + 1]):
             w = out_targets[i]
             if mark[w] == v:
                 return False  # v -> w twice
             mark[w] = v
-        if in_start[v + 1] - in_start[v] != out_start[v + 1] - out_start[v]:
-            return False
-        for i in range(in_start[v], in_start[v + 1]):
+        for i in range(start[v], start[v + 1]):
             if mark[in_sources[i]] != v:
                 return False  # u -> v without v -> u
     return True
