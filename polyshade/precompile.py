@@ -124,6 +124,8 @@ def ensure_compiled(jobs: int | None = None) -> None:
             missing = missing_kernels()
             if missing:
                 compile_kernels(missing, jobs if jobs is not None else default_jobs())
+        except Exception:
+            pass  # only a head start: the render compiles what it needs (and reports what fails) itself
         finally:
             _done = True
 

@@ -182,3 +182,14 @@ def test_a_child_that_hangs_is_stopped(monkeypatch):
 def test_a_frozen_app_starts_no_child(monkeypatch):
     monkeypatch.setattr(sys, "frozen", True, raising=False)
     assert precompile._start_child(["normals.face_normals"]) is None
+
+
+def test_a_failing_head_start_does_not_fail_the_render(monkeypatch):
+    def broken(names, jobs):
+        raise RuntimeError("no compiler today")
+
+    monkeypatch.setattr(precompile, "_done", False)
+    monkeypatch.setattr(precompile, "missing_kernels", lambda: ["normals.normalize_rows"])
+    monkeypatch.setattr(precompile, "compile_kernels", broken)
+    precompile.ensure_compiled(jobs=2)
+    assert precompile._done
