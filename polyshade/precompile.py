@@ -244,8 +244,15 @@ def _wait(process) -> bool:
 
 
 def main(argv) -> int:
-    """The child: compile the PLAN kernels named in argv (all of them when none is named)."""
-    for name in argv or [name for name, _, _ in PLAN]:
+    """`python -m polyshade.precompile`: fill the cache with the PLAN kernels it lacks, in two
+    processes as a first render would (a container's build step, say). With kernel names (how
+    compile_kernels starts its child): compile just those, in this process."""
+    if not argv:
+        missing = missing_kernels()
+        if missing:
+            compile_kernels(missing, default_jobs())
+        return 0
+    for name in argv:
         kernel(name).compile(argument_types(_signature(name)))
     return 0
 

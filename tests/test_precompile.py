@@ -193,3 +193,12 @@ def test_a_failing_head_start_does_not_fail_the_render(monkeypatch):
     monkeypatch.setattr(precompile, "compile_kernels", broken)
     precompile.ensure_compiled(jobs=2)
     assert precompile._done
+
+
+def test_the_module_fills_an_empty_cache(tmp_path):
+    environment = dict(os.environ, PYTHONPATH=PACKAGE_ROOT, NUMBA_CACHE_DIR=str(tmp_path / "cache"))
+    done = subprocess.run([sys.executable, "-m", "polyshade.precompile"], env=environment, capture_output=True,
+                          text=True, timeout=300, cwd=tmp_path)
+    assert done.returncode == 0, done.stderr[-3000:]
+    check = "import json, polyshade.precompile as p; print(json.dumps(p.missing_kernels()))"
+    assert _python(check, tmp_path, NUMBA_CACHE_DIR=str(tmp_path / "cache")) == []
