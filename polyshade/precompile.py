@@ -63,8 +63,10 @@ PLAN = (
 # process would otherwise compile again: the illumination model (lighting.illuminate_columns, 0.8 s).
 COMPILE_WITH = {"lighting.illuminate_points_part": "shade.phong_rows"}
 
-# What the child process costs before it compiles anything (starting Python, importing Numba and
-# the kernels, Numba's first compile): measured 0.6 s here.
+# What the child costs before it compiles anything beyond what this process pays as well: starting
+# Python and importing Numba and the kernels (Numba's first-compile set-up falls on both). 0.6 s
+# made this process finish 0.5 s after the child, 0.2 s left the two within 0.1-0.5 s of each
+# other (three cold runs each, 2026-12-13).
 CHILD_START_S = 0.2
 
 _SCALARS = {"i8": "int8", "i32": "int32", "i64": "int64", "u8": "uint8", "u64": "uint64", "f64": "float64",
