@@ -65,8 +65,8 @@ COMPILE_WITH = {"lighting.illuminate_points_part": "shade.phong_rows"}
 
 # What the child costs before it compiles anything beyond what this process pays as well: starting
 # Python and importing Numba and the kernels (Numba's first-compile set-up falls on both). 0.6 s
-# made this process finish 0.5 s after the child, 0.2 s left the two within 0.1-0.5 s of each
-# other (three cold runs each, 2026-12-13).
+# made this process finish 0.4-0.8 s after the child, 0.2 s 0.05-0.5 s after it (three cold
+# runs each, 2026-12-13).
 CHILD_START_S = 0.2
 
 _SCALARS = {"i8": "int8", "i32": "int32", "i64": "int64", "u8": "uint8", "u64": "uint64", "f64": "float64",
