@@ -15,6 +15,7 @@ from .errors import MeshError, SceneError
 from .image import quantize, to_output
 from .kernels import bands
 from .kernels import clip as clip_kernels
+from .kernels.edgewalk import empty_depth_to_inf
 from .kernels.lines import draw_wireframe
 from .kernels.lighting import EVERY_POINT, illuminate_points, material_color, pack_lighting
 from .kernels import shade as shade_kernels
@@ -28,9 +29,11 @@ class Frame:
 
     intensity: (H, W, 3) float64 linear RGB, unclamped, background where not covered.
     depth: (H, W) float64 z_ndc of the visible surface (+inf where not covered; at most 1 where
-    covered: the edge walker draws no sample beyond the far plane). coverage: (H, W) bool, depth
-    <= 1, made on first use (a render to an image file never reads it: at 1080p the pass over the
-    frame's depth was 4-5% of an ico7 Gouraud frame).
+    covered: the edge walker draws no sample beyond the far plane). The edge walker leaves
+    edgewalk.EMPTY_DEPTH where nothing was drawn (a fill that is a memset); it becomes +inf when
+    `depth` is first read, so a render to an image file, which never reads it, makes no pass over it.
+    coverage: (H, W) bool, depth <= 1, made on first use (at 1080p the pass over the frame's depth
+    was 4-5% of an ico7 Gouraud frame).
     camera: the resolved camera (auto-framing made explicit). stats: counts and per-stage seconds
     (for Phong the "raster" stage includes the lighting: kernels/bands.py draws and lights each band
     in turn, and "shade" is what follows).
@@ -42,17 +45,25 @@ class Frame:
     """
 
     intensity: np.ndarray | None
-    depth: np.ndarray
+    _depth: np.ndarray = field(repr=False)
     camera: object
     stats: dict = field(default_factory=dict)
     normal: np.ndarray | None = None
     image: np.ndarray | None = None
     _coverage: np.ndarray | None = field(default=None, repr=False, compare=False)
+    _depth_is_final: bool = field(default=False, repr=False, compare=False)
+
+    @property
+    def depth(self) -> np.ndarray:
+        if not self._depth_is_final:
+            empty_depth_to_inf(self._depth)
+            self._depth_is_final = True
+        return self._depth
 
     @property
     def coverage(self) -> np.ndarray:
         if self._coverage is None:
-            self._coverage = self.depth <= 1.0
+            self._coverage = self._depth <= 1.0  # before or after empty_depth_to_inf
         return self._coverage
 
 
@@ -426,8 +437,8 @@ def _render(mesh, scene, aovs, quantized):
         "seconds": timer.seconds,
     }
     if quantized:
-        return Frame(intensity=None, depth=depth, camera=camera, stats=stats, normal=normal, image=image)
-    return Frame(intensity=intensity, depth=depth, camera=camera, stats=stats, normal=normal)
+        return Frame(intensity=None, _depth=depth, camera=camera, stats=stats, normal=normal, image=image)
+    return Frame(intensity=intensity, _depth=depth, camera=camera, stats=stats, normal=normal)
 
 
 def _flat_colors(shading, surface_colors, draw_face, draw_facing, material, lights):

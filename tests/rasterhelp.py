@@ -3,7 +3,7 @@ checked against (an exact integer edge-function coverage test and exact barycent
 import numpy as np
 
 from polyshade.kernels.bands import rasterize
-from polyshade.kernels.edgewalk import HALF, SUBPIXEL
+from polyshade.kernels.edgewalk import HALF, SUBPIXEL, empty_depth_to_inf
 
 
 def snap_np(coords):
@@ -14,7 +14,8 @@ def snap_np(coords):
 def raster(xy, tris, width, height, z=None, inv_w=None, channels=None, perspective=True, n_bands=1,
            facing=None, channels_back=None, visibility_pass=False):
     """Rasterize screen-space triangles. xy: (k, 2) pixels; tris: (T, 3). Returns (depth, tri_id, gbuf,
-    counters), gbuf as an (H, W, C) view of the edge walker's planar (H, C, W) buffer."""
+    counters), gbuf as an (H, W, C) view of the edge walker's planar (H, C, W) buffer, depth +inf
+    where nothing was drawn (as Frame.depth)."""
     xy = np.asarray(xy, dtype=np.float64)
     k = xy.shape[0]
     screen = np.zeros((k, 4))
@@ -40,7 +41,7 @@ def raster(xy, tris, width, height, z=None, inv_w=None, channels=None, perspecti
     rasterize(screen, fixed, np.zeros((0, 4)), np.zeros((0, 2), np.int64), channels, channels_back,
               np.zeros((0, n_channels)), np.zeros((0, n_channels)), tris, facing, draw_rows, perspective,
               visibility_pass, n_bands, depth, tri_id, gbuf, counters)
-    return depth, tri_id, gbuf.transpose(0, 2, 1), counters
+    return empty_depth_to_inf(depth), tri_id, gbuf.transpose(0, 2, 1), counters
 
 
 def brute_force_coverage(xy, width, height):

@@ -35,6 +35,12 @@ from .jit import njit
 
 from .shade import quantize_value
 
+# What a pixel's depth holds until a triangle covers it, in place of the +inf that Frame.depth
+# shows (empty_depth_to_inf makes it so). Its eight bytes are all 0x7F, so that filling a row with
+# it is a memset, which stores whole cache lines without first reading them: a 4K frame's depth
+# buffer (66 MB) filled on two threads in 2.0 instead of 3.8 ms. It is finite and far above any
+# stored depth (drawn samples have z_ndc <= 1), so the depth test is unchanged.
+EMPTY_DEPTH = 1.3824172084878715e+306   # float.fromhex("0x1.f7f7f7f7f7f7fp+1016")
 SUBPIXEL = 256           # fixed-point units per pixel
 HALF = SUBPIXEL // 2     # a pixel centre's offset within its pixel, in fixed-point units
 
@@ -42,6 +48,12 @@ HALF = SUBPIXEL // 2     # a pixel centre's offset within its pixel, in fixed-po
 SWEEP_ALL = 0            # depth test, and the channels of every fragment that passes it
 SWEEP_DEPTH = 1          # depth test only: depth and triangle id
 SWEEP_CHANNELS = 2       # channels only, where the triangle id says the triangle is visible
+
+
+def empty_depth_to_inf(depth):
+    """Turn a depth buffer's EMPTY_DEPTH (every value above 1) into +inf, in place; returns it."""
+    np.copyto(depth, np.inf, where=depth > 1.0)
+    return depth
 
 
 @njit(cache=True)
@@ -97,8 +109,8 @@ def _edge_start(xa, ya, xb, yb, row):
 @njit(cache=True)
 def writes_triangle_ids(direct_rgb, visibility_pass):
     """Whether raster_rows fills tri_id: not for Gouraud straight into the framebuffer in one sweep,
-    where nothing reads it (the frame's coverage then comes from depth: +inf where nothing was
-    drawn). That is 4 of the 15 bytes a pixel it would otherwise write: raster_rows over ico7's
+    where nothing reads it (the frame's coverage then comes from depth: EMPTY_DEPTH where nothing
+    was drawn). That is 4 of the 15 bytes a pixel it would otherwise write: raster_rows over ico7's
     whole 1080p frame on one thread took 15.5-16.2 ms instead of 16.8-17.1."""
     return not direct_rgb or visibility_pass
 
@@ -157,7 +169,7 @@ def raster_rows(row_lo, row_hi, bin_tris, bin_lo, bin_hi, screen, fixed, extra_s
     many triangles cover it (what pays under heavy overdraw: the pipeline decides); else once,
     writing the channels of every fragment that passes the depth test. The buffers come out the
     same bits either way.
-    depth: (H, W) float64, set to +inf and then the depth of the visible surface; tri_id: (H, W)
+    depth: (H, W) float64, set to EMPTY_DEPTH and then the depth of the visible surface; tri_id: (H, W)
     int32, set to -1 and then the draw-list index of the visible triangle (each band initialises
     its own rows: no separate pass over the frame), unless writes_triangle_ids() says it is not
     needed (then untouched); gbuf: (H, C, W) float64, C = channels.shape[1], a
@@ -193,15 +205,20 @@ def raster_rows(row_lo, row_hi, bin_tris, bin_lo, bin_hi, screen, fixed, extra_s
     write_ids = writes_triangle_ids(direct_rgb, visibility_pass)
     # The band's rows start as the background: one loop an array (each a run of vector stores; one
     # loop storing depth, ids and three bytes a pixel was not vectorised), the framebuffer's rows
-    # copied from the band's first. Filling 1080 rows: 0.78 against 2.10 ms.
+    # copied from the band's first. Filling 1080 rows: 0.78 against 2.10 ms. Depth, ids and a grey
+    # background are one byte repeated, which LLVM turns into a memset (see EMPTY_DEPTH).
+    grey = bg0 == bg1 and bg1 == bg2
     for row in range(row_lo, row_hi):
         for i in range(width):
-            depth[row, i] = np.inf
+            depth[row, i] = EMPTY_DEPTH
         if write_ids:
             for i in range(width):
                 tri_id[row, i] = -1
         if direct_rgb:
-            if row == row_lo:
+            if grey:
+                for j in range(3 * width):
+                    rgb_8bit[row, j] = bg0
+            elif row == row_lo:
                 for i in range(width):
                     rgb_8bit[row, 3 * i] = bg0
                     rgb_8bit[row, 3 * i + 1] = bg1
@@ -345,7 +362,7 @@ def raster_rows(row_lo, row_hi, bin_tris, bin_lo, bin_hi, screen, fixed, extra_s
                     iw = w0 + dw_dx * px + dw_dy * py
                     # Every interpolated quantity is a scalar here, so that it stays in a register.
                     passed = 0
-                    fresh = 0  # pixels this span covers first (their depth was still +inf)
+                    fresh = 0  # pixels this span covers first (their depth was still EMPTY_DEPTH)
                     if sweep == SWEEP_CHANNELS:
                         # The pixels of the span this triangle won in the depth sweep; their w as it gave them.
                         for i in range(i0, i1):
@@ -375,7 +392,7 @@ def raster_rows(row_lo, row_hi, bin_tris, bin_lo, bin_hi, screen, fixed, extra_s
                                 rgb_8bit[row, 3 * i + 1] = quantize_value(c1 * w)
                                 rgb_8bit[row, 3 * i + 2] = quantize_value(c2 * w)
                                 passed += 1
-                                if behind == np.inf:
+                                if behind == EMPTY_DEPTH:
                                     fresh += 1
                             z += dz
                             iw += diw
@@ -421,7 +438,7 @@ def raster_rows(row_lo, row_hi, bin_tris, bin_lo, bin_hi, screen, fixed, extra_s
                                 gbuf[grow, 4, i] = c4 * w
                                 gbuf[grow, 5, i] = c5 * w
                                 passed += 1
-                                if behind == np.inf:
+                                if behind == EMPTY_DEPTH:
                                     fresh += 1
                             z += dz
                             iw += diw
@@ -447,7 +464,7 @@ def raster_rows(row_lo, row_hi, bin_tris, bin_lo, bin_hi, screen, fixed, extra_s
                                 depth[row, i] = z
                                 tri_id[row, i] = t
                                 passed += 1
-                                if behind == np.inf:
+                                if behind == EMPTY_DEPTH:
                                     fresh += 1
                                 if keep_w:
                                     span_w[i - i0] = 1.0 / iw
