@@ -319,8 +319,8 @@ def _render(mesh, scene, aovs, quantized):
     # Gouraud lights only the vertices that drawn faces use (half of a closed mesh's, once back faces
     # are culled).
     used_vertices = scratch.take("used_vertices", n_vertices, np.uint8) if mode == "gouraud" else EVERY_POINT
-    n_back_drawn = clip_kernels.build_draw_list(triangles, status, facing, face_rows, height, piece_count, pieces,
-                                                n_vertices, chunk_counts, draw_tris, draw_face, draw_facing,
+    n_back_drawn = clip_kernels.build_draw_list(triangles, fixed, status, facing, face_rows, height, piece_count,
+                                                pieces, n_vertices, chunk_counts, draw_tris, draw_face, draw_facing,
                                                 draw_rows, used_vertices)
     timer.lap("clip_cull")
 
@@ -406,9 +406,11 @@ def _render(mesh, scene, aovs, quantized):
     if scene.wireframe:
         color = np.asarray(scene.wireframe_color, dtype=np.float64)
         if quantized:
-            draw_wireframe(screen, extra_screen, draw_tris, depth, quantize(color), float(scene.wireframe_width), image)
+            draw_wireframe(screen, extra_screen, triangles, draw_tris, draw_face, depth, quantize(color),
+                           float(scene.wireframe_width), image)
         else:
-            draw_wireframe(screen, extra_screen, draw_tris, depth, color, float(scene.wireframe_width), intensity)
+            draw_wireframe(screen, extra_screen, triangles, draw_tris, draw_face, depth, color,
+                           float(scene.wireframe_width), intensity)
     if normal is not None and not banded:
         shade_kernels.surface_normals(tri_id, gbuf, layout.normal, draw_face, draw_facing, shading.face_normals,
                                       normal)

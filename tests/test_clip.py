@@ -166,13 +166,16 @@ def test_screen_space_interpolation_stays_linear_across_the_original_triangle():
        threads=st.sampled_from([1, 2, 3]))
 def test_the_draw_list_is_the_serial_file_order_list_for_any_split(seed, n_faces, n_chunks, threads):
     """build_draw_list writes its chunks in parallel at offsets known beforehand: the list must be
-    the one a serial walk in file order writes, for any number of chunks and threads."""
+    the one a serial walk in file order writes, for any number of chunks and threads, each drawn
+    face's corners in the edge walker's order."""
     from polyshade import workers
     from polyshade.kernels import clip as clip_kernels
 
     rng = np.random.default_rng(seed)
     n_vertices, height = 50, 37
     triangles = rng.integers(0, n_vertices, (n_faces, 3)).astype(np.int32)
+    # Few distinct heights, so that many faces have corners at the same y (ties keep corner order).
+    fixed = rng.integers(0, 4, (n_vertices, 2)).astype(np.int64) * 256
     status = rng.choice([clip_kernels.ST_DRAW, clip_kernels.ST_CLIP, clip_kernels.ST_BACK, clip_kernels.ST_OUTSIDE],
                         n_faces).astype(np.int8)
     facing = rng.choice([-1, 1], n_faces).astype(np.int8)
@@ -188,7 +191,9 @@ def test_the_draw_list_is_the_serial_file_order_list_for_any_split(seed, n_faces
     piece, clipped = 0, 0
     for f in range(n_faces):
         if status[f] == clip_kernels.ST_DRAW:
-            rows = [(list(triangles[f]), list(face_rows[f]))]
+            # Its corners sorted by y, ties in corner order (as the edge walker sorts them).
+            by_y = sorted(range(3), key=lambda corner: (fixed[triangles[f, corner], 1], corner))
+            rows = [([triangles[f, corner] for corner in by_y], list(face_rows[f]))]
         elif status[f] == clip_kernels.ST_CLIP:
             rows = [(list(pieces[p] + n_vertices), [0, height]) for p in range(piece, piece + piece_count[clipped])]
             piece += piece_count[clipped]
@@ -207,8 +212,8 @@ def test_the_draw_list_is_the_serial_file_order_list_for_any_split(seed, n_faces
     min_faces, clip_kernels.MIN_FACES_PER_PART = clip_kernels.MIN_FACES_PER_PART, 1  # a part for every chunk
     try:
         with workers.threads(threads):
-            n_back = clip_kernels.build_draw_list(triangles, status, facing, face_rows, height, piece_count, pieces,
-                                                  n_vertices, chunk_counts, draw_tris, draw_face, draw_facing,
+            n_back = clip_kernels.build_draw_list(triangles, fixed, status, facing, face_rows, height, piece_count,
+                                                  pieces, n_vertices, chunk_counts, draw_tris, draw_face, draw_facing,
                                                   draw_rows, used_vertices)
     finally:
         clip_kernels.MIN_FACES_PER_PART = min_faces

@@ -469,9 +469,15 @@ def clip_triangles(clip, triangles, faces, perspective, width, height, gx, gy,
     return n_extra, n_pieces
 
 
-def build_draw_list(triangles, status, facing, face_rows, height, piece_count, pieces, n_mesh_vertices, chunk_counts,
-                    draw_tris, draw_face, draw_facing, draw_rows, used_vertices):
+def build_draw_list(triangles, fixed, status, facing, face_rows, height, piece_count, pieces, n_mesh_vertices,
+                    chunk_counts, draw_tris, draw_face, draw_facing, draw_rows, used_vertices):
     """Write the draw list in file order: each drawn face once, each clipped face as its pieces.
+
+    A drawn face's corners are written sorted by their snapped y (fixed, project_vertices'), ties in
+    corner order: the order the edge walker sorts them into, so that its sorting network finds them
+    sorted and its branches are always predicted (their outcome is otherwise a coin toss per face).
+    ico7 Gouraud at 1080p, one thread: raster 16.4-17.1 -> 15.6-16.1 ms. The winding is then lost
+    from draw_tris (facing keeps it; draw_face gives the face's own corners).
 
     piece_count / pieces: clip_triangles' output for the clipped faces in file order (their pieces
     are consecutive rows of `pieces`). Piece vertex indices are shifted by n_mesh_vertices so that
@@ -498,15 +504,15 @@ def build_draw_list(triangles, status, facing, face_rows, height, piece_count, p
         used_vertices.fill(0)
     chunk_back = np.zeros(n_chunks, np.int64)
     run_parts(build_draw_list_part, min(n_chunks, parts_for(triangles.shape[0], MIN_FACES_PER_PART)), n_chunks,
-              slot_start, clip_start, chunk_piece, triangles, status, facing, face_rows, height, piece_count, pieces,
-              n_mesh_vertices, draw_tris, draw_face, draw_facing, draw_rows, used_vertices, chunk_back)
+              slot_start, clip_start, chunk_piece, triangles, fixed, status, facing, face_rows, height, piece_count,
+              pieces, n_mesh_vertices, draw_tris, draw_face, draw_facing, draw_rows, used_vertices, chunk_back)
     return int(chunk_back.sum())
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def build_draw_list_part(part, n_parts, n_chunks, slot_start, clip_start, chunk_piece, triangles, status, facing,
-                         face_rows, height, piece_count, pieces, n_mesh_vertices, draw_tris, draw_face, draw_facing,
-                         draw_rows, used_vertices, chunk_back):
+def build_draw_list_part(part, n_parts, n_chunks, slot_start, clip_start, chunk_piece, triangles, fixed, status,
+                         facing, face_rows, height, piece_count, pieces, n_mesh_vertices, draw_tris, draw_face,
+                         draw_facing, draw_rows, used_vertices, chunk_back):
     """build_draw_list's chunks [part * n_chunks // n_parts, (part + 1) * n_chunks // n_parts), the
     faces split into chunks as classify_triangles_part splits them. Chunk c writes the list from
     slot_start[c], its clipped faces are clip_start[c], ... of piece_count, their pieces start at
@@ -536,9 +542,16 @@ def build_draw_list_part(part, n_parts, n_chunks, slot_start, clip_start, chunk_
         for i in range(stat.shape[0]):
             s = stat[i]
             if s == ST_DRAW:
-                out_tris[slot, 0] = tris[i, 0]
-                out_tris[slot, 1] = tris[i, 1]
-                out_tris[slot, 2] = tris[i, 2]
+                a = tris[i, 0]
+                b = tris[i, 1]
+                c = tris[i, 2]
+                ya = fixed[a, 1]
+                yb = fixed[b, 1]
+                yc = fixed[c, 1]
+                # Each corner's place in the stable sort by y, stored there: no branch to mispredict.
+                out_tris[slot, (yb < ya) + (yc < ya)] = a
+                out_tris[slot, (ya <= yb) + (yc < yb)] = b
+                out_tris[slot, (ya <= yc) + (yb <= yc)] = c
                 out_face[slot] = first + i
                 out_facing[slot] = face_facing[i]
                 out_rows[slot, 0] = rows[i, 0]

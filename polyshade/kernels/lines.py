@@ -64,11 +64,14 @@ def _draw_line(x0, y0, z0, x1, y1, z1, half_width, depth, color, out):
 
 
 @njit(cache=True)
-def draw_wireframe(screen, extra_screen, draw_tris, depth, color, line_width, out):
+def draw_wireframe(screen, extra_screen, triangles, draw_tris, draw_face, depth, color, line_width, out):
     """Overlay the edges of every draw triangle on `out` (H, W, 3), in draw order (deterministic).
 
     screen / extra_screen: (k, 4) / (e, 4) [x_screen, y_screen, z_ndc, 1/w] of mesh / clipper
-    vertices (draw_tris index k + i is extra vertex i). depth: (H, W) the frame's depth buffer.
+    vertices (draw_tris index k + i is extra vertex i). triangles: the mesh's (m, 3) faces,
+    draw_face: (T,) each draw triangle's face: a face drawn whole is outlined from its own corners,
+    in its winding (the draw list holds them sorted by y), so that each edge is walked in the
+    direction it always was. depth: (H, W) the frame's depth buffer.
     color: (3,) linear RGB. line_width: pixels. The diagonals inside a clipped triangle's fan are
     not drawn: only the clipped polygon's outline, as OpenGL's line mode shows it.
     """
@@ -80,6 +83,11 @@ def draw_wireframe(screen, extra_screen, draw_tris, depth, color, line_width, ou
         b = draw_tris[t, 1]
         c = draw_tris[t, 2]
         clipped = a >= n_mesh
+        if not clipped:
+            face = draw_face[t]
+            a = triangles[face, 0]
+            b = triangles[face, 1]
+            c = triangles[face, 2]
         # A clipped polygon is the fan (first, first + v, first + v + 1): its edge (first, first + v)
         # is an outline edge only for v = 1, and (first + v + 1, first) only for the fan's last piece.
         last_piece = t + 1 == n_draw or draw_tris[t + 1, 0] != a
