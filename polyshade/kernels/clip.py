@@ -549,9 +549,10 @@ def build_draw_list_part(part, n_parts, n_chunks, slot_start, clip_start, chunk_
                 yb = fixed[b, 1]
                 yc = fixed[c, 1]
                 # Each corner's place in the stable sort by y, stored there: no branch to mispredict.
-                out_tris[slot, (yb < ya) + (yc < ya)] = a
-                out_tris[slot, (ya <= yb) + (yc < yb)] = b
-                out_tris[slot, (ya <= yc) + (yb <= yc)] = c
+                # (int(): without JIT the comparisons are numpy bools, whose sum is their `or`.)
+                out_tris[slot, int(yb < ya) + int(yc < ya)] = a
+                out_tris[slot, int(ya <= yb) + int(yc < yb)] = b
+                out_tris[slot, int(ya <= yc) + int(yb <= yc)] = c
                 out_face[slot] = first + i
                 out_facing[slot] = face_facing[i]
                 out_rows[slot, 0] = rows[i, 0]
