@@ -370,7 +370,7 @@ def _render(mesh, scene, aovs, quantized):
     # edge walker writes the pixels itself and no G-buffer is needed (nor a shade stage).
     direct = quantized and mode == "gouraud" and layout.copy_from == 0 and n_channels == 3
     depth = scratch.take_output("depth", (height, width))
-    tri_id = scratch.take("tri_id", (height, width), np.int32)
+    tri_id = scratch.take("tri_id", (0 if banded else height, width), np.int32)  # Phong's are a band's
     gbuf = scratch.take("gbuf", (height, 0 if direct or banded else n_channels, width))
     counters = np.zeros((n_bands, 3), np.int64)
     if quantized:
@@ -383,7 +383,7 @@ def _render(mesh, scene, aovs, quantized):
         # The raster stage's time then includes the lighting (the shade stage's work for Phong).
         bands.draw_phong(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels,
                          extra_channels_back, draw_tris, draw_face, draw_facing, draw_rows, scene.perspective_correct,
-                         visibility_pass, n_bands, n_parts, depth, tri_id, counters, layout.normal, layout.position,
+                         visibility_pass, n_bands, n_parts, depth, counters, layout.normal, layout.position,
                          layout.color, material_color(material), shading.face_normals, material, lights, background,
                          quantized, intensity, image, normal)
     else:

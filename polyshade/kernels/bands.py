@@ -153,33 +153,38 @@ def rasterize(screen, fixed, extra_screen, extra_fixed, channels, channels_back,
     if direct and not rgb_8bit.flags.c_contiguous:
         raise ValueError("rasterize: rgb_8bit must be C-contiguous (the edge walker writes its rows flat)")
     _draw(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels, extra_channels_back,
-          draw_tris, None, draw_facing, draw_rows, perspective, visibility_pass, n_bands, n_parts, depth, tri_id,
+          draw_tris, None, draw_facing, draw_rows, perspective, visibility_pass, n_bands, n_parts, depth, tri_id[None],
           counters, gbuf[None], False, direct, rgb_8bit if direct else _NO_FRAMEBUFFER,
           background if direct else _NO_BACKGROUND, None, band_rows)
 
 
 def draw_phong(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels, extra_channels_back,
                draw_tris, draw_face, draw_facing, draw_rows, perspective, visibility_pass, n_bands, n_parts, depth,
-               tri_id, counters, normal_at, position_at, color_at, colors, face_normals, material, lights,
+               counters, normal_at, position_at, color_at, colors, face_normals, material, lights,
                background, quantized, out, out_8bit, normal_out):
     """The raster and shade stages of a Phong frame: each of n_bands bands (see rows_per_band) is
-    drawn (edgewalk.raster_rows) into its part's band G-buffer and then lit from it
-    (shade.phong_rows), in n_parts parts on the current threads.
+    drawn (edgewalk.raster_rows) into its part's band G-buffer and triangle ids and then lit from
+    them (shade.phong_rows), in n_parts parts on the current threads.
 
     Arguments as rasterize's and shade.phong_rows'; normal_out: None, or (H, W, 3) float64 to get the
-    normal output (shade.surface_normals).
+    normal output (shade.surface_normals). The triangle ids are a band's too, in the cache with
+    its G-buffer: nothing reads them after the band is lit, and a whole frame's (8 MB at 1080p,
+    filled with -1 and written back to memory) cost ico7 Phong at 1080p, two threads, 0.6-1.9 ms
+    of raster time (16.7-20.7 against 16.1-18.8 ms, 4 alternated rounds).
     """
     height, width = depth.shape
     band_rows = -(-height // n_bands)
-    gbufs = scratch.take("band_gbufs", (min(n_parts, n_bands), band_rows, channels.shape[1], width))
+    n_buffers = min(n_parts, n_bands)
+    gbufs = scratch.take("band_gbufs", (n_buffers, band_rows, channels.shape[1], width))
+    tri_ids = scratch.take("band_tri_ids", (n_buffers, band_rows, width), np.int32)
     lighting = (normal_at, position_at, color_at, colors, face_normals, material, lights, quantized, out, normal_out)
     _draw(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels, extra_channels_back,
-          draw_tris, draw_face, draw_facing, draw_rows, perspective, visibility_pass, n_bands, n_parts, depth, tri_id,
+          draw_tris, draw_face, draw_facing, draw_rows, perspective, visibility_pass, n_bands, n_parts, depth, tri_ids,
           counters, gbufs, True, False, out_8bit, background, lighting, None)
 
 
 def _draw(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels, extra_channels_back,
-          draw_tris, draw_face, draw_facing, draw_rows, perspective, visibility_pass, n_bands, n_parts, depth, tri_id,
+          draw_tris, draw_face, draw_facing, draw_rows, perspective, visibility_pass, n_bands, n_parts, depth, tri_ids,
           counters, gbufs, banded, direct, image, background, lighting, band_rows):
     height, width = depth.shape
     framebuffer_rows = image.reshape(height, 3 * width) if direct else _NO_FRAMEBUFFER_ROWS  # a view
@@ -201,13 +206,13 @@ def _draw(screen, fixed, extra_screen, extra_fixed, channels, channels_back, ext
     work = None if lighting is None else scratch.take("lighting_rows", (n_parts, W_ROWS * COLUMNS))
     run_parts(_draw_part, n_parts, _BandQueue(n_bands), band_rows, bin_lo, bin_hi, bin_tris, screen, fixed,
               extra_screen, extra_fixed, channels, channels_back, extra_channels, extra_channels_back, draw_tris,
-              draw_face, draw_facing, draw_rows, perspective, visibility_pass, depth, tri_id, counters, gbufs, banded,
+              draw_face, draw_facing, draw_rows, perspective, visibility_pass, depth, tri_ids, counters, gbufs, banded,
               direct, framebuffer_rows, image, background, channel_scratch, span_scratch, lighting, work)
 
 
 def _draw_part(part, n_parts, bands, band_rows, bin_lo, bin_hi, bin_tris, screen, fixed, extra_screen, extra_fixed,
                channels, channels_back, extra_channels, extra_channels_back, draw_tris, draw_face, draw_facing,
-               draw_rows, perspective, visibility_pass, depth, tri_id, counters, gbufs, banded, direct, framebuffer_rows,
+               draw_rows, perspective, visibility_pass, depth, tri_ids, counters, gbufs, banded, direct, framebuffer_rows,
                image, background, channel_scratch, span_scratch, lighting, work):
     """The bands of the frame that `bands` (a _BandQueue) hands this part, in turn until none is left
     (polyshade.workers.run_parts runs the parts on their threads; the kernels release the GIL).
@@ -216,7 +221,7 @@ def _draw_part(part, n_parts, bands, band_rows, bin_lo, bin_hi, bin_tris, screen
     bin_lo, bin_hi (n_bands,) int64, bin_tris: band b walks the triangles bin_tris[bin_lo[b]:bin_hi[b]]
     (bin_triangles' lists, or every triangle). gbufs: (1, H, C, W), the whole frame's G-buffer, or
     with `banded` (n_parts, rows, C, W), a band G-buffer per part (gbufs[part] holds the band being
-    drawn). direct, framebuffer_rows (H, 3W) uint8 (image's rows, flat), background: raster_rows'
+    drawn); tri_ids the same, (1, H, W) or (n_parts, rows, W) int32. direct, framebuffer_rows (H, 3W) uint8 (image's rows, flat), background: raster_rows'
     direct_rgb, rgb_8bit, background. lighting: None, or phong_rows' arguments normal_at ...
     normal_out (image, (H, W, 3) uint8, is its out_8bit): light each band right after drawing it. channel_scratch, span_scratch, work:
     (n_parts, ...), each part's rows. Other arguments as edgewalk.raster_rows'.
@@ -226,6 +231,7 @@ def _draw_part(part, n_parts, bands, band_rows, bin_lo, bin_hi, bin_tris, screen
     run, because Numba optimises a kernel again with everything it calls linked in.
     """
     gbuf = gbufs[part if banded else 0]
+    tri_id = tri_ids[part if banded else 0]
     own, span_w = channel_scratch[part], span_scratch[part]
     if lighting is not None:
         normal_at, position_at, color_at, colors, face_normals, material, lights, quantized, out, normal_out = lighting

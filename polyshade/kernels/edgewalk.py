@@ -176,7 +176,8 @@ def raster_rows(row_lo, row_hi, bin_tris, bin_lo, bin_hi, screen, fixed, extra_s
     multiple of 3 (what the pipeline interpolates is 3-vectors; any C when direct_rgb, unused), gets
     the interpolated channels of the visible triangle, one row of W values per channel (planar: the
     shade stage reads a run of pixels at unit stride), untouched where tri_id is -1. Row r of the
-    frame is gbuf[r - gbuf_row0]: gbuf may hold just these rows (gbuf_row0 = row_lo).
+    frame is tri_id[r - gbuf_row0] and gbuf[r - gbuf_row0]: both may hold just these rows
+    (gbuf_row0 = row_lo), as Phong's bands do.
     direct_rgb: the three channels are the finished linear RGB (Gouraud), and go straight into
     rgb_8bit (H, 3W) uint8 (the framebuffer's rows, pixel i's RGB at 3i, 3i + 1, 3i + 2: flat rows,
     so that filling one with the background is a vectorised copy) as SPEC's 8-bit values, the
@@ -213,7 +214,7 @@ def raster_rows(row_lo, row_hi, bin_tris, bin_lo, bin_hi, screen, fixed, extra_s
             depth[row, i] = EMPTY_DEPTH
         if write_ids:
             for i in range(width):
-                tri_id[row, i] = -1
+                tri_id[row - gbuf_row0, i] = -1
         if direct_rgb:
             if grey:
                 for j in range(3 * width):
@@ -366,7 +367,7 @@ def raster_rows(row_lo, row_hi, bin_tris, bin_lo, bin_hi, screen, fixed, extra_s
                     if sweep == SWEEP_CHANNELS:
                         # The pixels of the span this triangle won in the depth sweep; their w as it gave them.
                         for i in range(i0, i1):
-                            if tri_id[row, i] == t:
+                            if tri_id[row - gbuf_row0, i] == t:
                                 span_w[i - i0] = 1.0 / iw
                                 passed += 1
                             iw += dw_dx
@@ -429,7 +430,7 @@ def raster_rows(row_lo, row_hi, bin_tris, bin_lo, bin_hi, screen, fixed, extra_s
                             behind = depth[row, i]
                             if z < behind and z <= 1.0:
                                 depth[row, i] = z
-                                tri_id[row, i] = t
+                                tri_id[row - gbuf_row0, i] = t
                                 w = 1.0 / iw
                                 gbuf[grow, 0, i] = c0 * w
                                 gbuf[grow, 1, i] = c1 * w
@@ -462,7 +463,7 @@ def raster_rows(row_lo, row_hi, bin_tris, bin_lo, bin_hi, screen, fixed, extra_s
                             behind = depth[row, i]
                             if z < behind and z <= 1.0:
                                 depth[row, i] = z
-                                tri_id[row, i] = t
+                                tri_id[row - gbuf_row0, i] = t
                                 passed += 1
                                 if behind == EMPTY_DEPTH:
                                     fresh += 1
@@ -483,7 +484,7 @@ def raster_rows(row_lo, row_hi, bin_tris, bin_lo, bin_hi, screen, fixed, extra_s
                             d1 = dqdx[first + 1]
                             d2 = dqdx[first + 2]
                             for i in range(i0, i1):
-                                if tri_id[row, i] == t:
+                                if tri_id[row - gbuf_row0, i] == t:
                                     w = span_w[i - i0]
                                     if direct_rgb:
                                         rgb_8bit[row, 3 * i] = quantize_value(c0 * w)

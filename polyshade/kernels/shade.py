@@ -127,9 +127,9 @@ def phong_rows(row_lo, row_hi, tri_id, gbuf, gbuf_row0, normal_at, position_at, 
     a row in runs of up to lighting.COLUMNS covered pixels at once (lighting.illuminate_columns:
     SIMD loops, the same bits as illuminate()).
 
-    tri_id, colors, background, quantized, out, out_8bit: as resolve()'s. gbuf: (rows, C, W)
-    float64 planar channels, row r of the frame at gbuf[r - gbuf_row0] (gbuf may hold just these
-    rows); normal_at / position_at / color_at: the first of the three channels holding the
+    colors, background, quantized, out, out_8bit: as resolve()'s. tri_id: (rows, W) int32 and gbuf:
+    (rows, C, W) float64 planar channels, row r of the frame at tri_id[r - gbuf_row0] and gbuf[r -
+    gbuf_row0] (both may hold just these rows); normal_at / position_at / color_at: the first of the three channels holding the
     world-space normal (not unit), the world position and the surface colour (-1: not there; then
     the face normal, and the material colour colors[0]). draw_face: (T,) source face of each draw
     triangle; draw_facing: (T,) +1 / -1, a visible back face is lit with its normal flipped;
@@ -150,11 +150,11 @@ def phong_rows(row_lo, row_hi, tri_id, gbuf, gbuf_row0, normal_at, position_at, 
         grow = row - gbuf_row0
         i = 0
         while i < width:
-            if tri_id[row, i] < 0:
+            if tri_id[grow, i] < 0:
                 # A run of background pixels, written through views (no negative-index fix-ups) with
                 # the background quantised once.
                 start = i
-                while i < width and tri_id[row, i] < 0:
+                while i < width and tri_id[grow, i] < 0:
                     i += 1
                 if quantized:
                     pixels = out_8bit[row, start:i]
@@ -176,12 +176,12 @@ def phong_rows(row_lo, row_hi, tri_id, gbuf, gbuf_row0, normal_at, position_at, 
                         normals[j, 2] = 0.0
                 continue
             start = i
-            while i < width and i - start < n and tri_id[row, i] >= 0:
+            while i < width and i - start < n and tri_id[grow, i] >= 0:
                 i += 1
             m = i - start
             # The run's channels as views indexed from 0: with indices LLVM knows are not negative,
             # the copies and the normalisation have no negative-index fix-ups and vectorise.
-            ids = tri_id[row, start:i]
+            ids = tri_id[grow, start:i]
             # surface_normal() of each pixel: the renormalised normal ...
             if normal_at >= 0:
                 gx = gbuf[grow, normal_at, start:i]
