@@ -187,13 +187,17 @@ def prepare_mesh(vertices, triangles, scene=None):
     return mesh
 
 
-def render_timer(mesh, scene, threads):
+def render_timer(mesh, scene, threads, keep_depth=False):
     """What a timed frame is: the prepared mesh rendered into the finished 8-bit framebuffer
     (render_frame(output="uint8"): transform, cull, clip, raster, shade, quantise), the same job
-    llvmpipe's timed frame does into its RGBA8 framebuffer. Error figures use separate renders."""
+    llvmpipe's timed frame does into its RGBA8 framebuffer, and the one `polyshade render` and
+    polyshade.render() do for an image: keep_depth=False, so that Phong (and Gouraud with few
+    triangles for its pixels) keep their depth buffer a band at a time, in the cache, and hand out
+    none. keep_depth=True times the frame with the whole depth buffer kept (Frame.depth), as the
+    peers table shows beside it. Error figures use separate renders."""
     from polyshade.pipeline import render_frame
 
-    return lambda: render_frame(mesh, scene, threads=threads, output="uint8")
+    return lambda: render_frame(mesh, scene, threads=threads, output="uint8", keep_depth=keep_depth)
 
 
 def warm_up_kernels(threads=DEFAULT_THREADS):

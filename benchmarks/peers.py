@@ -17,8 +17,11 @@ less-than depth test, OpenGL's own near/far clipping:
 
 Timing: llvmpipe frame = clear + draw + glFinish into an RGBA8 + 24-bit depth framebuffer (the
 finished framebuffer; read-back timed separately); polyshade frame = render_frame into its 8-bit
-framebuffer (common.render_timer). The two are
-interleaved in one loop and the ratio is of their medians. Images: the same shaders draw once more
+framebuffer as `polyshade render` does it (common.render_timer: keep_depth=False, so that Phong,
+and Gouraud with few triangles for its pixels, keep depth a band at a time and hand out none).
+"depth kept" times the same frame with its whole depth buffer kept (keep_depth=True, Frame.depth),
+as llvmpipe keeps its depth renderbuffer. The three are interleaved in one loop and each ratio is
+of their medians. Images: the same shaders draw once more
 into an RGBA32F framebuffer, read back, flipped to row 0 at the top, and compared with polyshade's
 intensities by SPEC's error figures (coverage from alpha), and llvmpipe's own RGBA8 output with
 polyshade's 8-bit image.
@@ -348,7 +351,8 @@ def compare(scenes, threads, repeats):
             scene = common.make_scene(mode, w, h, eye=eye_for(kind))
             gl = GLScene(mgl, ctx, mesh, scene)
             ps = common.StatsRecorder(common.render_timer(mesh, scene, threads))
-            fns = {"polyshade": ps, "llvmpipe": gl.frame}
+            fns = {"polyshade": ps, "polyshade_depth": common.render_timer(mesh, scene, threads, keep_depth=True),
+                   "llvmpipe": gl.frame}
             for _ in range(2):  # warm-up: JIT / shader variants, first-touch of the buffers
                 for f in fns.values():
                     f()
@@ -365,10 +369,12 @@ def compare(scenes, threads, repeats):
             both = gl_cov & frame.coverage
             over1 = int((diff[both].max(axis=-1) > 1).sum()) if both.any() else 0
             t_ps, t_gl = common.median(times["polyshade"]), common.median(times["llvmpipe"])
+            t_ps_depth = common.median(times["polyshade_depth"])
             rows.append({
                 "label": label, "kind": kind, "mode": mode, "width": w, "height": h, "threads": threads,
                 "triangles": int(mesh.triangles.shape[0]),
                 "polyshade_s": t_ps, "llvmpipe_s": t_gl, "ratio": t_ps / t_gl,
+                "polyshade_depth_s": t_ps_depth, "ratio_depth": t_ps_depth / t_gl,
                 "paired_ratio_median": common.median([a / b for a, b in zip(times["polyshade"], times["llvmpipe"])]),
                 "polyshade_all": times["polyshade"], "llvmpipe_all": times["llvmpipe"],
                 "llvmpipe_readback_s": common.median(t_read),
@@ -471,10 +477,12 @@ def _main():
 
 def ratio_table(rows):
     header = ["scene", "mode", "triangles", "size", "threads", "polyshade ms", "llvmpipe ms",
-              "ratio polyshade / llvmpipe", "(median of paired ratios)", "llvmpipe read-back ms"]
+              "ratio polyshade / llvmpipe", "(median of paired ratios)", "polyshade ms, depth kept",
+              "ratio, depth kept", "llvmpipe read-back ms"]
     body = [[r["label"], r["mode"], fmt(r["triangles"]), f"{r['width']}x{r['height']}", r["threads"],
              fmt_ms(r["polyshade_s"]), fmt_ms(r["llvmpipe_s"]), f"**{r['ratio']:.2f}**",
-             f"{r['paired_ratio_median']:.2f}", fmt_ms(r["llvmpipe_readback_s"])] for r in rows]
+             f"{r['paired_ratio_median']:.2f}", fmt_ms(r["polyshade_depth_s"]), f"{r['ratio_depth']:.2f}",
+             fmt_ms(r["llvmpipe_readback_s"])] for r in rows]
     return markdown_table(header, body)
 
 

@@ -250,7 +250,7 @@ def main(argv=None):
             if thread_rows:
                 text += (f"## Threads\n\n1 and 2 threads interleaved in one loop, {cfg.thread_repeats} rounds; "
                          "speed-up = median(1 thread) / "
-                         "median(2 threads); 'images identical' compares intensities and coverage bit for bit.\n\n"
+                         "median(2 threads); 'images identical' compares the 8-bit images bit for bit and the covered-pixel counts.\n\n"
                          + scaling.threads_table(thread_rows) + "\n")
             plot_lines = ""
             if want_plots:

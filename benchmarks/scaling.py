@@ -155,10 +155,11 @@ def run_threads(cfg):
                 r.reset()
             times, frames = common.time_interleaved(recs, cfg.thread_repeats, warmup=0)
             base = frames[cfg.thread_counts[0]]
-            # The timed frames are 8-bit framebuffers (common.render_timer): compare those bytes.
+            # The timed frames are 8-bit framebuffers (common.render_timer): compare those bytes, and
+            # the covered-pixel counts (they keep no depth buffer to compare).
             assert base.image is not None, "the thread comparison needs the 8-bit framebuffer"
-            identical = all(np.array_equal(base.image, f.image) and np.array_equal(base.coverage, f.coverage)
-                            for f in frames.values())
+            identical = all(np.array_equal(base.image, f.image)
+                            and base.stats["pixels_covered"] == f.stats["pixels_covered"] for f in frames.values())
             for n in cfg.thread_counts:
                 rows.append({"kind": "threads", "label": label, "mode": mode, "width": w, "height": h,
                              "threads": n, "seconds": common.median(times[n]), "seconds_all": times[n],

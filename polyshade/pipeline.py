@@ -33,7 +33,8 @@ class Frame:
     edgewalk.EMPTY_DEPTH where nothing was drawn (a fill that is a memset); it becomes +inf when
     `depth` is first read, so a render to an image file, which never reads it, makes no pass over it.
     coverage: (H, W) bool, depth <= 1, made on first use (at 1080p the pass over the frame's depth
-    was 4-5% of an ico7 Gouraud frame).
+    was 4-5% of an ico7 Gouraud frame). Both are None when render_frame was asked for
+    keep_depth=False.
     camera: the resolved camera (auto-framing made explicit). stats: counts and per-stage seconds
     (for Phong the "raster" stage includes the lighting: kernels/bands.py draws and lights each band
     in turn, and "shade" is what follows).
@@ -54,15 +55,15 @@ class Frame:
     _depth_is_final: bool = field(default=False, repr=False, compare=False)
 
     @property
-    def depth(self) -> np.ndarray:
-        if not self._depth_is_final:
+    def depth(self) -> np.ndarray | None:
+        if not self._depth_is_final and self._depth is not None:
             empty_depth_to_inf(self._depth)
             self._depth_is_final = True
         return self._depth
 
     @property
-    def coverage(self) -> np.ndarray:
-        if self._coverage is None:
+    def coverage(self) -> np.ndarray | None:
+        if self._coverage is None and self._depth is not None:
             self._coverage = self._depth <= 1.0  # before or after empty_depth_to_inf
         return self._coverage
 
@@ -174,6 +175,15 @@ MIN_RASTER_WORK_PER_BAND = 65536
 CACHE_BANDS_DEPTH_COMPLEXITY = 1.5
 BAND_CACHE_BYTES = 2 * 1024 * 1024
 BAND_SCAN_PIXELS = 50
+# Direct Gouraud whose depth is not kept (render_frame's keep_depth=False) is drawn in Phong's
+# bands, each with a depth buffer of its own in the cache, when the frame has at least this many
+# pixels a drawn triangle: the frame's depth buffer (8 bytes a pixel, filled and written back to
+# memory) then costs more than what the bands add a triangle (binning, set-up again where a band
+# edge cuts it). Raster stage, alternated with the frame's depth kept (st3.py, min of 10-20):
+# ico6 at 3840x2160 (200 pixels a triangle), two threads, 21.5-22.0 -> 14.0-14.4 ms; ico7 at
+# 1080p (19), two threads 8.4-8.9 -> 7.8-8.3 ms, one thread 15.8-16.1 -> 15.2-15.3 ms; ico8 at
+# 1080p (4.8), slower: two threads 16.2-17.3 -> 17.1-17.7 ms, one thread 31.1 -> 33.1-34.2 ms.
+BANDED_DIRECT_PIXELS_PER_TRIANGLE = 10
 
 
 def _depth_complexity(chunk_extent):
@@ -227,13 +237,17 @@ def _drawn_front_to_back(chunk_counts, chunk_extent):
 _NO_FACES = np.empty(0, np.int64)
 
 
-def render_frame(mesh, scene, threads=None, aovs=(), output="float"):
+def render_frame(mesh, scene, threads=None, aovs=(), output="float", keep_depth=True):
     """Render `mesh` (a polyshade.Mesh) as `scene` (a polyshade.Scene) describes. Returns a Frame.
 
     aovs: extra outputs to compute besides intensity, coverage and depth: any of AOVS.
     output: "float" gives Frame.intensity (linear, unclamped); "uint8" gives Frame.image, quantised
     as the pixels are resolved (no float image is made: the fast path of render()). sRGB output
     needs "float" (render() takes care of that).
+    keep_depth: False when the caller needs neither Frame.depth nor Frame.coverage (both are then
+    None), as for an image written to a file: a Phong frame (and a Gouraud one with few triangles
+    for its pixels, BANDED_DIRECT_PIXELS_PER_TRIANGLE) then keeps its depth buffer only a band at a
+    time, in the cache, instead of filling and writing the frame's (16 MB at 1080p).
     """
     if output not in ("float", "uint8"):
         raise SceneError(f"unknown output type {output!r}; choose float or uint8")
@@ -249,10 +263,10 @@ def render_frame(mesh, scene, threads=None, aovs=(), output="float"):
         raise MeshError(f"{mesh.path}: the mesh has no vertex colours (vertex_colors needs them)")
     precompile.ensure_compiled()  # a first run on a cold cache: on two cores (once per process)
     with workers.threads(threads):  # this frame only, this calling thread only
-        return _render(mesh, scene, aovs, quantized)
+        return _render(mesh, scene, aovs, quantized, keep_depth)
 
 
-def _render(mesh, scene, aovs, quantized):
+def _render(mesh, scene, aovs, quantized, keep_depth):
     """render_frame's stages, on validated arguments."""
     timer = _StageTimer()
     width, height = scene.width, scene.height
@@ -353,10 +367,18 @@ def _render(mesh, scene, aovs, quantized):
     # roughly 20 pixels' worth each; below two parts' minimum, one band (workers.parts_for).
     raster_work = float(chunk_extent[:, clip_kernels.EXTENT_AREA].sum()) + RASTER_SETUP_PIXELS * n_draw
     n_parts = min(height, workers.parts_for(int(raster_work), MIN_RASTER_WORK_PER_BAND))
+    # Gouraud into the 8-bit framebuffer: the interpolated channels are the finished colour, so the
+    # edge walker writes the pixels itself and no G-buffer is needed (nor a shade stage).
+    direct = quantized and mode == "gouraud" and layout.copy_from == 0 and n_channels == 3
     # Phong: bands of rows drawn and lit in turn, each band's G-buffer in the cache (kernels/bands.py).
-    banded = mode == "phong"
+    # Direct Gouraud whose depth nobody reads: the same bands, each with a depth buffer of its own,
+    # where that pays (BANDED_DIRECT_PIXELS_PER_TRIANGLE) and the bands outnumber the parts (which
+    # then take them in turn; fewer bands are split by work instead, below).
+    cache_bands = -(-height // bands.rows_per_band(width, 0 if direct else n_channels))
+    banded = mode == "phong" or (direct and not keep_depth and not scene.wireframe and cache_bands > n_parts
+                                 and width * height >= BANDED_DIRECT_PIXELS_PER_TRIANGLE * n_draw)
     if banded:
-        n_bands = max(n_parts, -(-height // bands.rows_per_band(width, n_channels)))
+        n_bands = max(n_parts, cache_bands)
     else:
         n_bands = max(n_parts, _cache_bands(depth_complexity, width, height, n_channels, n_draw, raster_work))
     n_bands = min(height, n_bands)
@@ -366,11 +388,15 @@ def _render(mesh, scene, aovs, quantized):
     band_rows = None
     if not banded and n_bands == n_parts > 1:
         band_rows = bands.work_balanced_bounds(chunk_row_work.sum(axis=0), 1 << bin_shift, height, n_bands)
-    # Gouraud into the 8-bit framebuffer: the interpolated channels are the finished colour, so the
-    # edge walker writes the pixels itself and no G-buffer is needed (nor a shade stage).
-    direct = quantized and mode == "gouraud" and layout.copy_from == 0 and n_channels == 3
-    depth = scratch.take_output("depth", (height, width))
-    tri_id = scratch.take("tri_id", (0 if banded else height, width), np.int32)  # Phong's are a band's
+    # The frame's depth buffer: handed out, or internal (the wireframe and the unbanded paths read
+    # it after the raster), or none (the bands then keep theirs).
+    if keep_depth:
+        depth = scratch.take_output("depth", (height, width))
+    elif banded and not scene.wireframe:
+        depth = None
+    else:
+        depth = scratch.take("depth", (height, width))
+    tri_id = scratch.take("tri_id", (0 if banded else height, width), np.int32)  # bands keep theirs
     gbuf = scratch.take("gbuf", (height, 0 if direct or banded else n_channels, width))
     counters = np.zeros((n_bands, 3), np.int64)
     if quantized:
@@ -379,13 +405,17 @@ def _render(mesh, scene, aovs, quantized):
         intensity, image = scratch.take_output("intensity", (height, width, 3)), np.empty((1, 1, 3), np.uint8)
     background = np.asarray(scene.background, dtype=np.float64)
     normal = scratch.take_output("normal", (height, width, 3)) if "normal" in aovs else None
-    if banded:
+    if banded and direct:
+        bands.draw_direct(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels,
+                          extra_channels_back, draw_tris, draw_facing, draw_rows, scene.perspective_correct,
+                          visibility_pass, n_bands, n_parts, depth, counters, image, background, size=(height, width))
+    elif banded:
         # The raster stage's time then includes the lighting (the shade stage's work for Phong).
         bands.draw_phong(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels,
                          extra_channels_back, draw_tris, draw_face, draw_facing, draw_rows, scene.perspective_correct,
                          visibility_pass, n_bands, n_parts, depth, counters, layout.normal, layout.position,
                          layout.color, material_color(material), shading.face_normals, material, lights, background,
-                         quantized, intensity, image, normal)
+                         quantized, intensity, image, normal, size=(height, width))
     else:
         bands.rasterize(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels,
                         extra_channels_back, draw_tris, draw_facing, draw_rows, scene.perspective_correct,
@@ -438,9 +468,10 @@ def _render(mesh, scene, aovs, quantized):
         "raster_parts": int(min(n_parts, n_bands)),
         "seconds": timer.seconds,
     }
+    kept = depth if keep_depth else None
     if quantized:
-        return Frame(intensity=None, _depth=depth, camera=camera, stats=stats, normal=normal, image=image)
-    return Frame(intensity=intensity, _depth=depth, camera=camera, stats=stats, normal=normal)
+        return Frame(intensity=None, _depth=kept, camera=camera, stats=stats, normal=normal, image=image)
+    return Frame(intensity=intensity, _depth=kept, camera=camera, stats=stats, normal=normal)
 
 
 def _flat_colors(shading, surface_colors, draw_face, draw_facing, material, lights):
@@ -470,7 +501,7 @@ def render(mesh, scene, *, alpha=False, float_output=False, threads=None):
     does not depend on it.
     """
     if not float_output and not scene.srgb:
-        frame = render_frame(mesh, scene, threads=threads, output="uint8")
+        frame = render_frame(mesh, scene, threads=threads, output="uint8", keep_depth=alpha)
         if alpha:
             return np.concatenate([frame.image, np.where(frame.coverage, 255, 0).astype(np.uint8)[..., None]], axis=-1)
         return frame.image

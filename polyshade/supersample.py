@@ -36,9 +36,9 @@ class FilteredFrame:
     """A frame after the box filter (shapes for an H x W output).
 
     intensity (H, W, 3) float64, coverage (H, W) bool (any sample covered), coverage_fraction (H, W)
-    float64 in [0, 1], foreground (H, W, 3) float64, depth (H, W) float64 z_ndc, normal (H, W, 3)
-    float64 or None (only when the "normal" AOV was asked for), camera (resolved), stats (of the
-    supersampled render), factor. image (H, W, 3) uint8: the quantised colours, set instead of the
+    float64 in [0, 1], foreground (H, W, 3) float64, depth (H, W) float64 z_ndc (these three None
+    when render_filtered was told nothing needs them), normal (H, W, 3) float64 or None (only when
+    the "normal" AOV was asked for), camera (resolved), stats (of the supersampled render), factor. image (H, W, 3) uint8: the quantised colours, set instead of the
     float arrays (then None) when render_filtered took the 8-bit fast path.
     """
 
@@ -70,12 +70,15 @@ def _box(values, factor):
     return values.reshape(h, factor, w, factor, *values.shape[2:]).mean(axis=(1, 3))
 
 
-def render_filtered(mesh, scene, factor=1, *, threads=None, aovs=(), quantized=False):
+def render_filtered(mesh, scene, factor=1, *, threads=None, aovs=(), quantized=False, alpha=True):
     """Render `mesh` as `scene` describes with factor x factor supersampling; returns a FilteredFrame.
 
-    aovs: any of "depth", "normal", "coverage" (depth and coverage are always there). quantized: the
-    caller only needs 8-bit colours; without supersampling and sRGB the frame is then quantised as
-    it is resolved (FilteredFrame.image) and no float image is made.
+    aovs: any of "depth", "normal", "coverage" (depth and coverage are always there, except as
+    below). quantized: the caller only needs 8-bit colours; without supersampling and sRGB the
+    frame is then quantised as it is resolved (FilteredFrame.image) and no float image is made.
+    alpha: whether the caller needs the coverage (for an alpha channel); on that 8-bit path,
+    without alpha and without the depth or coverage output, the frame keeps no depth buffer
+    (render_frame's keep_depth) and depth, coverage and coverage_fraction are None.
     """
     from .pipeline import render_frame
 
@@ -84,9 +87,11 @@ def render_filtered(mesh, scene, factor=1, *, threads=None, aovs=(), quantized=F
                                                          height=scene.height * factor)
     wanted = tuple(a for a in aovs if a == "normal")
     if quantized and factor == 1 and not scene.srgb:
-        frame = render_frame(mesh, big, threads=threads, aovs=wanted, output="uint8")
+        keep_depth = alpha or "depth" in aovs or "coverage" in aovs
+        frame = render_frame(mesh, big, threads=threads, aovs=wanted, output="uint8", keep_depth=keep_depth)
         cover = frame.coverage
-        return FilteredFrame(intensity=None, coverage=cover, coverage_fraction=cover.astype(np.float64),
+        return FilteredFrame(intensity=None, coverage=cover,
+                             coverage_fraction=None if cover is None else cover.astype(np.float64),
                              foreground=None, depth=frame.depth, normal=frame.normal, camera=frame.camera,
                              stats=frame.stats, factor=1, image=frame.image)
     frame = render_frame(mesh, big, threads=threads, aovs=wanted)

@@ -335,6 +335,36 @@ def test_gouraud_written_straight_to_8_bits_equals_the_float_path(sphere, monkey
     assert np.array_equal(direct.coverage, floats.coverage)  # from depth, or from ids with the visibility pass
 
 
+@pytest.mark.parametrize("mode", MODES)
+@pytest.mark.parametrize("extra", [{}, {"camera": {"eye": [0.2, 0.1, 1.05], "near": 0.05}},
+                                   {"cull": "none", "camera": {"eye": [0.0, 0.0, 0.5]}}, {"background": [1.0, 0.5, 0.0]},
+                                   {"wireframe": True}], ids=["plain", "near-clipped", "inside", "background", "wireframe"])
+@pytest.mark.parametrize("visibility", ["never", "always"])
+def test_a_frame_that_keeps_no_depth_has_the_same_pixels(sphere, monkeypatch, every_part_split, mode, extra, visibility):
+    # keep_depth=False: Phong and direct Gouraud keep depth a band at a time (their own bands, not
+    # the frame's rows), the other paths an internal frame buffer; the image and every count but
+    # the band count are the same, and depth and coverage are not handed out.
+    import polyshade.pipeline as pipeline
+    from polyshade.kernels import bands
+
+    monkeypatch.setattr(pipeline, "VISIBILITY_PASS", visibility)
+    monkeypatch.setattr(bands, "BAND_BYTES", 131 * 12 * 5)  # bands of 5 rows: many of them at this size
+    monkeypatch.setattr(pipeline, "BANDED_DIRECT_PIXELS_PER_TRIANGLE", 0)  # Gouraud in bands whatever its triangles
+    scene = _scene(mode, size=(131, 87), **extra)
+    for threads in (1, 3):
+        kept = render_frame(sphere, scene, output="uint8", threads=threads)
+        lean = render_frame(sphere, scene, output="uint8", threads=threads, keep_depth=False)
+        assert np.array_equal(lean.image, kept.image)
+        assert lean.depth is None and lean.coverage is None and kept.coverage.any()
+        skip = {"seconds", "raster_bands", "raster_parts"}
+        assert {k: v for k, v in lean.stats.items() if k not in skip} == {
+            k: v for k, v in kept.stats.items() if k not in skip}
+        if mode in ("gouraud", "phong") and not extra.get("wireframe"):
+            assert lean.stats["raster_bands"] >= 87 // 5
+    assert np.array_equal(render(sphere, scene), kept.image)  # render() keeps no depth without alpha
+    assert np.array_equal(render(sphere, scene, alpha=True)[..., 3] > 0, kept.coverage)
+
+
 @pytest.mark.parametrize("mode", ["none", "flat", "gouraud", "phong"])
 @pytest.mark.parametrize("visibility", ["never", "always"])
 @pytest.mark.parametrize("output", ["float", "uint8"])

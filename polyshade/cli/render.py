@@ -91,7 +91,8 @@ def render(model, output, alpha, ssaa, aovs, dump_scene, threads, stats, verbose
         return
 
     note_first_compile()
-    frame = render_filtered(mesh, scene, factor, threads=threads, aovs=aov_names, quantized=(kind == "image"))
+    frame = render_filtered(mesh, scene, factor, threads=threads, aovs=aov_names, quantized=(kind == "image"),
+                            alpha=alpha)
     rendered = time.perf_counter()
     result = to_output(frame, alpha=alpha, float_output=(kind == "float"), srgb=scene.srgb)
     if to_stdout:

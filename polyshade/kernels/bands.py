@@ -41,7 +41,7 @@ BAND_BYTES = 2 * 1024 * 1024
 
 
 def rows_per_band(width, n_channels):
-    """Rows of a Phong band of BAND_BYTES (at least 1)."""
+    """Rows of a band of BAND_BYTES (at least 1) of depth, triangle ids and n_channels G-buffer rows."""
     return max(1, BAND_BYTES // (width * (12 + 8 * n_channels)))
 
 
@@ -153,40 +153,63 @@ def rasterize(screen, fixed, extra_screen, extra_fixed, channels, channels_back,
     if direct and not rgb_8bit.flags.c_contiguous:
         raise ValueError("rasterize: rgb_8bit must be C-contiguous (the edge walker writes its rows flat)")
     _draw(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels, extra_channels_back,
-          draw_tris, None, draw_facing, draw_rows, perspective, visibility_pass, n_bands, n_parts, depth, tri_id[None],
-          counters, gbuf[None], False, direct, rgb_8bit if direct else _NO_FRAMEBUFFER,
+          draw_tris, None, draw_facing, draw_rows, perspective, visibility_pass, n_bands, n_parts, *depth.shape,
+          depth, tri_id[None], counters, gbuf[None], False, direct, rgb_8bit if direct else _NO_FRAMEBUFFER,
           background if direct else _NO_BACKGROUND, None, band_rows)
 
 
 def draw_phong(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels, extra_channels_back,
                draw_tris, draw_face, draw_facing, draw_rows, perspective, visibility_pass, n_bands, n_parts, depth,
                counters, normal_at, position_at, color_at, colors, face_normals, material, lights,
-               background, quantized, out, out_8bit, normal_out):
+               background, quantized, out, out_8bit, normal_out, size=None):
     """The raster and shade stages of a Phong frame: each of n_bands bands (see rows_per_band) is
     drawn (edgewalk.raster_rows) into its part's band G-buffer and triangle ids and then lit from
     them (shade.phong_rows), in n_parts parts on the current threads.
 
     Arguments as rasterize's and shade.phong_rows'; normal_out: None, or (H, W, 3) float64 to get the
-    normal output (shade.surface_normals). The triangle ids are a band's too, in the cache with
-    its G-buffer: nothing reads them after the band is lit, and a whole frame's (8 MB at 1080p,
+    normal output (shade.surface_normals). depth: the frame's (H, W) depth buffer, or None to keep
+    depth only a band at a time, like the ids (then size gives (H, W)). The triangle ids are a
+    band's too, in the cache with its G-buffer: nothing reads them after the band is lit, and a
+    whole frame's (8 MB at 1080p,
     filled with -1 and written back to memory) cost ico7 Phong at 1080p, two threads, 0.6-1.9 ms
     of raster time (16.7-20.7 against 16.1-18.8 ms, 4 alternated rounds).
     """
-    height, width = depth.shape
+    height, width = depth.shape if depth is not None else size
     band_rows = -(-height // n_bands)
     n_buffers = min(n_parts, n_bands)
     gbufs = scratch.take("band_gbufs", (n_buffers, band_rows, channels.shape[1], width))
     tri_ids = scratch.take("band_tri_ids", (n_buffers, band_rows, width), np.int32)
+    depths = depth if depth is not None else scratch.take("band_depths", (n_buffers, band_rows, width))
     lighting = (normal_at, position_at, color_at, colors, face_normals, material, lights, quantized, out, normal_out)
     _draw(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels, extra_channels_back,
-          draw_tris, draw_face, draw_facing, draw_rows, perspective, visibility_pass, n_bands, n_parts, depth, tri_ids,
-          counters, gbufs, True, False, out_8bit, background, lighting, None)
+          draw_tris, draw_face, draw_facing, draw_rows, perspective, visibility_pass, n_bands, n_parts, height, width,
+          depths, tri_ids, counters, gbufs, True, False, out_8bit, background, lighting, None)
+
+
+def draw_direct(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels,
+                extra_channels_back, draw_tris, draw_facing, draw_rows, perspective, visibility_pass, n_bands, n_parts,
+                depth, counters, rgb_8bit, background, size=None):
+    """Gouraud straight into the (H, W, 3) uint8 framebuffer rgb_8bit (rasterize's direct path) in
+    n_bands bands of rows (see rows_per_band), each drawn with a depth buffer and triangle ids of its
+    part's, in the cache, when depth is None (the frame's depth is then not kept; size gives (H, W)),
+    else into the frame's depth. Arguments as rasterize's.
+    """
+    if not rgb_8bit.flags.c_contiguous:
+        raise ValueError("draw_direct: rgb_8bit must be C-contiguous (the edge walker writes its rows flat)")
+    height, width = depth.shape if depth is not None else size
+    band_rows = -(-height // n_bands)
+    n_buffers = min(n_parts, n_bands)
+    tri_ids = scratch.take("band_tri_ids", (n_buffers, band_rows if visibility_pass else 0, width), np.int32)
+    depths = depth if depth is not None else scratch.take("band_depths", (n_buffers, band_rows, width))
+    gbufs = scratch.take("band_gbufs", (n_buffers, 0, 0, width))  # the direct path has none
+    _draw(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels, extra_channels_back,
+          draw_tris, None, draw_facing, draw_rows, perspective, visibility_pass, n_bands, n_parts, height, width,
+          depths, tri_ids, counters, gbufs, True, True, rgb_8bit, background, None, None)
 
 
 def _draw(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels, extra_channels_back,
-          draw_tris, draw_face, draw_facing, draw_rows, perspective, visibility_pass, n_bands, n_parts, depth, tri_ids,
-          counters, gbufs, banded, direct, image, background, lighting, band_rows):
-    height, width = depth.shape
+          draw_tris, draw_face, draw_facing, draw_rows, perspective, visibility_pass, n_bands, n_parts, height, width,
+          depths, tri_ids, counters, gbufs, banded, direct, image, background, lighting, band_rows):
     framebuffer_rows = image.reshape(height, 3 * width) if direct else _NO_FRAMEBUFFER_ROWS  # a view
     n_parts = min(n_bands, current_threads() if n_parts is None else n_parts)
     band_rows = uniform_bounds(height, n_bands) if band_rows is None else band_rows
@@ -206,13 +229,13 @@ def _draw(screen, fixed, extra_screen, extra_fixed, channels, channels_back, ext
     work = None if lighting is None else scratch.take("lighting_rows", (n_parts, W_ROWS * COLUMNS))
     run_parts(_draw_part, n_parts, _BandQueue(n_bands), band_rows, bin_lo, bin_hi, bin_tris, screen, fixed,
               extra_screen, extra_fixed, channels, channels_back, extra_channels, extra_channels_back, draw_tris,
-              draw_face, draw_facing, draw_rows, perspective, visibility_pass, depth, tri_ids, counters, gbufs, banded,
+              draw_face, draw_facing, draw_rows, perspective, visibility_pass, depths, tri_ids, counters, gbufs, banded,
               direct, framebuffer_rows, image, background, channel_scratch, span_scratch, lighting, work)
 
 
 def _draw_part(part, n_parts, bands, band_rows, bin_lo, bin_hi, bin_tris, screen, fixed, extra_screen, extra_fixed,
                channels, channels_back, extra_channels, extra_channels_back, draw_tris, draw_face, draw_facing,
-               draw_rows, perspective, visibility_pass, depth, tri_ids, counters, gbufs, banded, direct, framebuffer_rows,
+               draw_rows, perspective, visibility_pass, depths, tri_ids, counters, gbufs, banded, direct, framebuffer_rows,
                image, background, channel_scratch, span_scratch, lighting, work):
     """The bands of the frame that `bands` (a _BandQueue) hands this part, in turn until none is left
     (polyshade.workers.run_parts runs the parts on their threads; the kernels release the GIL).
@@ -221,7 +244,9 @@ def _draw_part(part, n_parts, bands, band_rows, bin_lo, bin_hi, bin_tris, screen
     bin_lo, bin_hi (n_bands,) int64, bin_tris: band b walks the triangles bin_tris[bin_lo[b]:bin_hi[b]]
     (bin_triangles' lists, or every triangle). gbufs: (1, H, C, W), the whole frame's G-buffer, or
     with `banded` (n_parts, rows, C, W), a band G-buffer per part (gbufs[part] holds the band being
-    drawn); tri_ids the same, (1, H, W) or (n_parts, rows, W) int32. direct, framebuffer_rows (H, 3W) uint8 (image's rows, flat), background: raster_rows'
+    drawn); tri_ids the same, (1, H, W) or (n_parts, rows, W) int32; depths: the frame's (H, W)
+    depth buffer, or with `banded` (n_parts, rows, W), a band's per part. direct, framebuffer_rows
+    (H, 3W) uint8 (image's rows, flat), background: raster_rows'
     direct_rgb, rgb_8bit, background. lighting: None, or phong_rows' arguments normal_at ...
     normal_out (image, (H, W, 3) uint8, is its out_8bit): light each band right after drawing it. channel_scratch, span_scratch, work:
     (n_parts, ...), each part's rows. Other arguments as edgewalk.raster_rows'.
@@ -232,6 +257,7 @@ def _draw_part(part, n_parts, bands, band_rows, bin_lo, bin_hi, bin_tris, screen
     """
     gbuf = gbufs[part if banded else 0]
     tri_id = tri_ids[part if banded else 0]
+    depth_of_part = depths[part] if depths.ndim == 3 else None  # else the frame's, a band's rows at a time
     own, span_w = channel_scratch[part], span_scratch[part]
     if lighting is not None:
         normal_at, position_at, color_at, colors, face_normals, material, lights, quantized, out, normal_out = lighting
@@ -241,13 +267,17 @@ def _draw_part(part, n_parts, bands, band_rows, bin_lo, bin_hi, bin_tris, screen
     for band in iter(bands.take, -1):
         row_lo = int(band_rows[band])
         row_hi = int(band_rows[band + 1])
-        gbuf_row0 = row_lo if banded else 0
+        band_row0 = row_lo if banded else 0
+        if depth_of_part is not None:
+            depth = depth_of_part
+        else:  # the frame's rows, as a view whose row 0 is band_row0 (a C-contiguous view)
+            depth = depths[band_row0:] if banded else depths
         counters[band] = raster_rows(row_lo, row_hi, bin_tris, bin_lo[band], bin_hi[band], screen, fixed, extra_screen,
                                      extra_fixed, channels, channels_back, extra_channels, extra_channels_back,
                                      draw_tris, draw_facing, draw_rows, perspective, visibility_pass, depth, tri_id,
-                                     gbuf, gbuf_row0, direct, background, framebuffer_rows, own, span_w)
+                                     gbuf, band_row0, direct, background, framebuffer_rows, own, span_w)
         if lighting is not None:
-            phong_rows(row_lo, row_hi, tri_id, gbuf, gbuf_row0, normal_at, position_at, color_at, colors, draw_face,
+            phong_rows(row_lo, row_hi, tri_id, gbuf, band_row0, normal_at, position_at, color_at, colors, draw_face,
                        draw_facing, face_normals, material, lights, background, quantized, out, image, want_normal,
                        normal_out, lit_rows)
 

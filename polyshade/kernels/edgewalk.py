@@ -145,7 +145,7 @@ SCRATCH_ROWS = 8
 @njit(cache=True, nogil=True, error_model="numpy")
 def raster_rows(row_lo, row_hi, bin_tris, bin_lo, bin_hi, screen, fixed, extra_screen, extra_fixed, channels,
                 channels_back, extra_channels, extra_channels_back, draw_tris, draw_facing, draw_rows, perspective,
-                visibility_pass, depth, tri_id, gbuf, gbuf_row0, direct_rgb, background, rgb_8bit, own, span_w):
+                visibility_pass, depth, tri_id, gbuf, band_row0, direct_rgb, background, rgb_8bit, own, span_w):
     """Rasterize the draw list into rows [row_lo, row_hi) of the depth buffer, triangle-id buffer and
     channel buffer. Returns (samples covered, samples that passed the depth test, pixels covered: those
     whose depth a triangle first set, the frame's coverage count without a pass over the frame).
@@ -176,8 +176,8 @@ def raster_rows(row_lo, row_hi, bin_tris, bin_lo, bin_hi, screen, fixed, extra_s
     multiple of 3 (what the pipeline interpolates is 3-vectors; any C when direct_rgb, unused), gets
     the interpolated channels of the visible triangle, one row of W values per channel (planar: the
     shade stage reads a run of pixels at unit stride), untouched where tri_id is -1. Row r of the
-    frame is tri_id[r - gbuf_row0] and gbuf[r - gbuf_row0]: both may hold just these rows
-    (gbuf_row0 = row_lo), as Phong's bands do.
+    frame is depth[r - band_row0], tri_id[r - band_row0] and gbuf[r - band_row0]: they may hold
+    just these rows (band_row0 = row_lo), as Phong's bands do (rgb_8bit always holds the frame).
     direct_rgb: the three channels are the finished linear RGB (Gouraud), and go straight into
     rgb_8bit (H, 3W) uint8 (the framebuffer's rows, pixel i's RGB at 3i, 3i + 1, 3i + 2: flat rows,
     so that filling one with the background is a vectorised copy) as SPEC's 8-bit values, the
@@ -211,10 +211,10 @@ def raster_rows(row_lo, row_hi, bin_tris, bin_lo, bin_hi, screen, fixed, extra_s
     grey = bg0 == bg1 and bg1 == bg2
     for row in range(row_lo, row_hi):
         for i in range(width):
-            depth[row, i] = EMPTY_DEPTH
+            depth[row - band_row0, i] = EMPTY_DEPTH
         if write_ids:
             for i in range(width):
-                tri_id[row - gbuf_row0, i] = -1
+                tri_id[row - band_row0, i] = -1
         if direct_rgb:
             if grey:
                 for j in range(3 * width):
@@ -367,7 +367,7 @@ def raster_rows(row_lo, row_hi, bin_tris, bin_lo, bin_hi, screen, fixed, extra_s
                     if sweep == SWEEP_CHANNELS:
                         # The pixels of the span this triangle won in the depth sweep; their w as it gave them.
                         for i in range(i0, i1):
-                            if tri_id[row - gbuf_row0, i] == t:
+                            if tri_id[row - band_row0, i] == t:
                                 span_w[i - i0] = 1.0 / iw
                                 passed += 1
                             iw += dw_dx
@@ -385,9 +385,9 @@ def raster_rows(row_lo, row_hi, bin_tris, bin_lo, bin_hi, screen, fixed, extra_s
                         dz = dz_dx
                         diw = dw_dx
                         for i in range(i0, i1):
-                            behind = depth[row, i]
+                            behind = depth[row - band_row0, i]
                             if z < behind and z <= 1.0:
-                                depth[row, i] = z
+                                depth[row - band_row0, i] = z
                                 w = 1.0 / iw
                                 rgb_8bit[row, 3 * i] = quantize_value(c0 * w)
                                 rgb_8bit[row, 3 * i + 1] = quantize_value(c1 * w)
@@ -425,12 +425,12 @@ def raster_rows(row_lo, row_hi, bin_tris, bin_lo, bin_hi, screen, fixed, extra_s
                         d5 = s_dx
                         dz = dz_dx
                         diw = dw_dx
-                        grow = row - gbuf_row0
+                        grow = row - band_row0
                         for i in range(i0, i1):
-                            behind = depth[row, i]
+                            behind = depth[row - band_row0, i]
                             if z < behind and z <= 1.0:
-                                depth[row, i] = z
-                                tri_id[row - gbuf_row0, i] = t
+                                depth[row - band_row0, i] = z
+                                tri_id[row - band_row0, i] = t
                                 w = 1.0 / iw
                                 gbuf[grow, 0, i] = c0 * w
                                 gbuf[grow, 1, i] = c1 * w
@@ -460,10 +460,10 @@ def raster_rows(row_lo, row_hi, bin_tris, bin_lo, bin_hi, screen, fixed, extra_s
                         # (w is 1 exactly without perspective: 1/w is the constant plane 1.)
                         keep_w = n_channels > 0 and sweep == SWEEP_ALL
                         for i in range(i0, i1):
-                            behind = depth[row, i]
+                            behind = depth[row - band_row0, i]
                             if z < behind and z <= 1.0:
-                                depth[row, i] = z
-                                tri_id[row - gbuf_row0, i] = t
+                                depth[row - band_row0, i] = z
+                                tri_id[row - band_row0, i] = t
                                 passed += 1
                                 if behind == EMPTY_DEPTH:
                                     fresh += 1
@@ -484,16 +484,16 @@ def raster_rows(row_lo, row_hi, bin_tris, bin_lo, bin_hi, screen, fixed, extra_s
                             d1 = dqdx[first + 1]
                             d2 = dqdx[first + 2]
                             for i in range(i0, i1):
-                                if tri_id[row - gbuf_row0, i] == t:
+                                if tri_id[row - band_row0, i] == t:
                                     w = span_w[i - i0]
                                     if direct_rgb:
                                         rgb_8bit[row, 3 * i] = quantize_value(c0 * w)
                                         rgb_8bit[row, 3 * i + 1] = quantize_value(c1 * w)
                                         rgb_8bit[row, 3 * i + 2] = quantize_value(c2 * w)
                                     else:
-                                        gbuf[row - gbuf_row0, first, i] = c0 * w
-                                        gbuf[row - gbuf_row0, first + 1, i] = c1 * w
-                                        gbuf[row - gbuf_row0, first + 2, i] = c2 * w
+                                        gbuf[row - band_row0, first, i] = c0 * w
+                                        gbuf[row - band_row0, first + 1, i] = c1 * w
+                                        gbuf[row - band_row0, first + 2, i] = c2 * w
                                 c0 += d0
                                 c1 += d1
                                 c2 += d2

@@ -119,7 +119,7 @@ def resolve_band(band, n_bands, how, tri_id, gbuf, copy_from, colors, background
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def phong_rows(row_lo, row_hi, tri_id, gbuf, gbuf_row0, normal_at, position_at, color_at, colors, draw_face,
+def phong_rows(row_lo, row_hi, tri_id, gbuf, band_row0, normal_at, position_at, color_at, colors, draw_face,
                draw_facing, face_normals, material, lights, background, quantized, out, out_8bit, want_normal,
                normal_out, own):
     """The Phong shade of rows [row_lo, row_hi): background where tri_id is -1, else illuminate() at
@@ -128,8 +128,8 @@ def phong_rows(row_lo, row_hi, tri_id, gbuf, gbuf_row0, normal_at, position_at, 
     SIMD loops, the same bits as illuminate()).
 
     colors, background, quantized, out, out_8bit: as resolve()'s. tri_id: (rows, W) int32 and gbuf:
-    (rows, C, W) float64 planar channels, row r of the frame at tri_id[r - gbuf_row0] and gbuf[r -
-    gbuf_row0] (both may hold just these rows); normal_at / position_at / color_at: the first of the three channels holding the
+    (rows, C, W) float64 planar channels, row r of the frame at tri_id[r - band_row0] and gbuf[r -
+    band_row0] (both may hold just these rows); normal_at / position_at / color_at: the first of the three channels holding the
     world-space normal (not unit), the world position and the surface colour (-1: not there; then
     the face normal, and the material colour colors[0]). draw_face: (T,) source face of each draw
     triangle; draw_facing: (T,) +1 / -1, a visible back face is lit with its normal flipped;
@@ -147,7 +147,7 @@ def phong_rows(row_lo, row_hi, tri_id, gbuf, gbuf_row0, normal_at, position_at, 
     bg1 = quantize_value(background[1])
     bg2 = quantize_value(background[2])
     for row in range(row_lo, row_hi):
-        grow = row - gbuf_row0
+        grow = row - band_row0
         i = 0
         while i < width:
             if tri_id[grow, i] < 0:
