@@ -371,11 +371,15 @@ def _render(mesh, scene, aovs, quantized, keep_depth):
     # edge walker writes the pixels itself and no G-buffer is needed (nor a shade stage).
     direct = quantized and mode == "gouraud" and layout.copy_from == 0 and n_channels == 3
     # Phong: bands of rows drawn and lit in turn, each band's G-buffer in the cache (kernels/bands.py).
-    # Direct Gouraud whose depth nobody reads: the same bands, each with a depth buffer of its own,
-    # where that pays (BANDED_DIRECT_PIXELS_PER_TRIANGLE) and the bands outnumber the parts (which
-    # then take them in turn; fewer bands are split by work instead, below).
-    cache_bands = -(-height // bands.rows_per_band(width, 0 if direct else n_channels))
-    banded = mode == "phong" or (direct and not keep_depth and not scene.wireframe and cache_bands > n_parts
+    # Direct Gouraud, and none / flat without channels, whose depth nobody reads: the same bands,
+    # each with a depth buffer (and ids) of its own, resolved as soon as drawn, where that pays
+    # (BANDED_DIRECT_PIXELS_PER_TRIANGLE) and the bands outnumber the parts (which then take them
+    # in turn; fewer bands are split by work instead, below). The normal output and the wireframe
+    # read the frame's ids and depth after the raster.
+    resolved_in_bands = mode in ("none", "flat") and n_channels == 0
+    cache_bands = -(-height // bands.rows_per_band(width, 0 if direct or resolved_in_bands else n_channels))
+    banded = mode == "phong" or ((direct or resolved_in_bands) and not keep_depth and not scene.wireframe
+                                 and "normal" not in aovs and cache_bands > n_parts
                                  and width * height >= BANDED_DIRECT_PIXELS_PER_TRIANGLE * n_draw)
     if banded:
         n_bands = max(n_parts, cache_bands)
@@ -405,7 +409,18 @@ def _render(mesh, scene, aovs, quantized, keep_depth):
         intensity, image = scratch.take_output("intensity", (height, width, 3)), np.empty((1, 1, 3), np.uint8)
     background = np.asarray(scene.background, dtype=np.float64)
     normal = scratch.take_output("normal", (height, width, 3)) if "normal" in aovs else None
-    if banded and direct:
+    if banded and resolved_in_bands:
+        if mode == "flat":
+            how = shade_kernels.RESOLVE_TABLE
+            colors = _flat_colors(shading, surface_colors, draw_face, draw_facing, material, lights)
+        else:
+            how, colors = shade_kernels.RESOLVE_CONSTANT, material_color(material)
+        timer.lap("shade")  # the flat colours are the shade stage's work, as they are unbanded
+        bands.draw_resolved(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels,
+                            extra_channels_back, draw_tris, draw_facing, draw_rows, scene.perspective_correct,
+                            n_bands, n_parts, counters, how, colors, background, quantized, intensity, image,
+                            (height, width))
+    elif banded and direct:
         bands.draw_direct(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels,
                           extra_channels_back, draw_tris, draw_facing, draw_rows, scene.perspective_correct,
                           visibility_pass, n_bands, n_parts, depth, counters, image, background, size=(height, width))

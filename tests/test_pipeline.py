@@ -341,9 +341,9 @@ def test_gouraud_written_straight_to_8_bits_equals_the_float_path(sphere, monkey
                                    {"wireframe": True}], ids=["plain", "near-clipped", "inside", "background", "wireframe"])
 @pytest.mark.parametrize("visibility", ["never", "always"])
 def test_a_frame_that_keeps_no_depth_has_the_same_pixels(sphere, monkeypatch, every_part_split, mode, extra, visibility):
-    # keep_depth=False: Phong and direct Gouraud keep depth a band at a time (their own bands, not
-    # the frame's rows), the other paths an internal frame buffer; the image and every count but
-    # the band count are the same, and depth and coverage are not handed out.
+    # keep_depth=False: Phong, direct Gouraud, none and flat keep depth (and ids) a band at a time
+    # (their own bands, not the frame's rows), the other paths an internal frame buffer; the image
+    # and every count but the band count are the same, and depth and coverage are not handed out.
     import polyshade.pipeline as pipeline
     from polyshade.kernels import bands
 
@@ -352,15 +352,18 @@ def test_a_frame_that_keeps_no_depth_has_the_same_pixels(sphere, monkeypatch, ev
     monkeypatch.setattr(pipeline, "BANDED_DIRECT_PIXELS_PER_TRIANGLE", 0)  # Gouraud in bands whatever its triangles
     scene = _scene(mode, size=(131, 87), **extra)
     for threads in (1, 3):
-        kept = render_frame(sphere, scene, output="uint8", threads=threads)
-        lean = render_frame(sphere, scene, output="uint8", threads=threads, keep_depth=False)
-        assert np.array_equal(lean.image, kept.image)
-        assert lean.depth is None and lean.coverage is None and kept.coverage.any()
-        skip = {"seconds", "raster_bands", "raster_parts"}
-        assert {k: v for k, v in lean.stats.items() if k not in skip} == {
-            k: v for k, v in kept.stats.items() if k not in skip}
-        if mode in ("gouraud", "phong") and not extra.get("wireframe"):
-            assert lean.stats["raster_bands"] >= 87 // 5
+        for output in ("uint8", "float"):
+            kept = render_frame(sphere, scene, output=output, threads=threads)
+            lean = render_frame(sphere, scene, output=output, threads=threads, keep_depth=False)
+            assert np.array_equal(lean.image, kept.image) and np.array_equal(lean.intensity, kept.intensity)
+            assert lean.depth is None and lean.coverage is None and kept.coverage.any()
+            skip = {"seconds", "raster_bands", "raster_parts"}
+            assert {k: v for k, v in lean.stats.items() if k not in skip} == {
+                k: v for k, v in kept.stats.items() if k not in skip}
+            # Banded: Phong always; Gouraud into 8 bits, none and flat when nothing reads the frame's depth.
+            if not extra.get("wireframe") and (mode != "gouraud" or output == "uint8"):
+                assert lean.stats["raster_bands"] >= 87 // 5
+    kept = render_frame(sphere, scene, output="uint8")
     assert np.array_equal(render(sphere, scene), kept.image)  # render() keeps no depth without alpha
     assert np.array_equal(render(sphere, scene, alpha=True)[..., 3] > 0, kept.coverage)
 

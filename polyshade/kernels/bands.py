@@ -30,7 +30,7 @@ from .. import scratch
 from ..workers import current_threads, parts_for, run_parts
 from .edgewalk import SCRATCH_ROWS, raster_rows
 from .lighting import COLUMNS, W_ROWS
-from .shade import phong_rows
+from .shade import phong_rows, resolve_band
 
 # Bytes of a Phong band's depth, triangle-id and G-buffer rows (8 + 4 + 8 * channels a pixel) at
 # most, about one core's level-2 cache here. ico7 Phong at 1080p, one thread, min of 12 frames:
@@ -155,7 +155,7 @@ def rasterize(screen, fixed, extra_screen, extra_fixed, channels, channels_back,
     _draw(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels, extra_channels_back,
           draw_tris, None, draw_facing, draw_rows, perspective, visibility_pass, n_bands, n_parts, *depth.shape,
           depth, tri_id[None], counters, gbuf[None], False, direct, rgb_8bit if direct else _NO_FRAMEBUFFER,
-          background if direct else _NO_BACKGROUND, None, band_rows)
+          background if direct else _NO_BACKGROUND, None, band_rows, None)
 
 
 def draw_phong(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels, extra_channels_back,
@@ -183,7 +183,28 @@ def draw_phong(screen, fixed, extra_screen, extra_fixed, channels, channels_back
     lighting = (normal_at, position_at, color_at, colors, face_normals, material, lights, quantized, out, normal_out)
     _draw(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels, extra_channels_back,
           draw_tris, draw_face, draw_facing, draw_rows, perspective, visibility_pass, n_bands, n_parts, height, width,
-          depths, tri_ids, counters, gbufs, True, False, out_8bit, background, lighting, None)
+          depths, tri_ids, counters, gbufs, True, False, out_8bit, background, lighting, None, None)
+
+
+def draw_resolved(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels,
+                  extra_channels_back, draw_tris, draw_facing, draw_rows, perspective, n_bands, n_parts, counters, how,
+                  colors, background, quantized, out, out_8bit, size):
+    """The raster and shade stages of a frame without channels (none, flat) whose depth is not kept:
+    each of n_bands bands (rows_per_band) is drawn (edgewalk.raster_rows) into a depth buffer and
+    triangle ids of its part's, in the cache, and resolved from them right away (shade.resolve_band
+    on the band's rows), in n_parts parts on the current threads. how, colors, background,
+    quantized, out, out_8bit: as shade.resolve()'s; size: (H, W); the channels have none (C = 0).
+    Other arguments as rasterize's.
+    """
+    height, width = size
+    band_rows = -(-height // n_bands)
+    n_buffers = min(n_parts, n_bands)
+    tri_ids = scratch.take("band_tri_ids", (n_buffers, band_rows, width), np.int32)
+    depths = scratch.take("band_depths", (n_buffers, band_rows, width))
+    gbufs = scratch.take("band_gbufs", (n_buffers, band_rows, 0, width))
+    _draw(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels, extra_channels_back,
+          draw_tris, None, draw_facing, draw_rows, perspective, False, n_bands, n_parts, height, width, depths,
+          tri_ids, counters, gbufs, True, False, out_8bit, background, None, None, (how, colors, quantized, out))
 
 
 def draw_direct(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels,
@@ -204,12 +225,12 @@ def draw_direct(screen, fixed, extra_screen, extra_fixed, channels, channels_bac
     gbufs = scratch.take("band_gbufs", (n_buffers, 0, 0, width))  # the direct path has none
     _draw(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels, extra_channels_back,
           draw_tris, None, draw_facing, draw_rows, perspective, visibility_pass, n_bands, n_parts, height, width,
-          depths, tri_ids, counters, gbufs, True, True, rgb_8bit, background, None, None)
+          depths, tri_ids, counters, gbufs, True, True, rgb_8bit, background, None, None, None)
 
 
 def _draw(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels, extra_channels_back,
           draw_tris, draw_face, draw_facing, draw_rows, perspective, visibility_pass, n_bands, n_parts, height, width,
-          depths, tri_ids, counters, gbufs, banded, direct, image, background, lighting, band_rows):
+          depths, tri_ids, counters, gbufs, banded, direct, image, background, lighting, band_rows, resolving):
     framebuffer_rows = image.reshape(height, 3 * width) if direct else _NO_FRAMEBUFFER_ROWS  # a view
     n_parts = min(n_bands, current_threads() if n_parts is None else n_parts)
     band_rows = uniform_bounds(height, n_bands) if band_rows is None else band_rows
@@ -230,13 +251,13 @@ def _draw(screen, fixed, extra_screen, extra_fixed, channels, channels_back, ext
     run_parts(_draw_part, n_parts, _BandQueue(n_bands), band_rows, bin_lo, bin_hi, bin_tris, screen, fixed,
               extra_screen, extra_fixed, channels, channels_back, extra_channels, extra_channels_back, draw_tris,
               draw_face, draw_facing, draw_rows, perspective, visibility_pass, depths, tri_ids, counters, gbufs, banded,
-              direct, framebuffer_rows, image, background, channel_scratch, span_scratch, lighting, work)
+              direct, framebuffer_rows, image, background, channel_scratch, span_scratch, lighting, work, resolving)
 
 
 def _draw_part(part, n_parts, bands, band_rows, bin_lo, bin_hi, bin_tris, screen, fixed, extra_screen, extra_fixed,
                channels, channels_back, extra_channels, extra_channels_back, draw_tris, draw_face, draw_facing,
                draw_rows, perspective, visibility_pass, depths, tri_ids, counters, gbufs, banded, direct, framebuffer_rows,
-               image, background, channel_scratch, span_scratch, lighting, work):
+               image, background, channel_scratch, span_scratch, lighting, work, resolving):
     """The bands of the frame that `bands` (a _BandQueue) hands this part, in turn until none is left
     (polyshade.workers.run_parts runs the parts on their threads; the kernels release the GIL).
 
@@ -248,8 +269,10 @@ def _draw_part(part, n_parts, bands, band_rows, bin_lo, bin_hi, bin_tris, screen
     depth buffer, or with `banded` (n_parts, rows, W), a band's per part. direct, framebuffer_rows
     (H, 3W) uint8 (image's rows, flat), background: raster_rows'
     direct_rgb, rgb_8bit, background. lighting: None, or phong_rows' arguments normal_at ...
-    normal_out (image, (H, W, 3) uint8, is its out_8bit): light each band right after drawing it. channel_scratch, span_scratch, work:
-    (n_parts, ...), each part's rows. Other arguments as edgewalk.raster_rows'.
+    normal_out (image, (H, W, 3) uint8, is its out_8bit): light each band right after drawing it.
+    resolving: None, or (how, colors, quantized, out), shade.resolve_band's: resolve each band right
+    after drawing it (image is its out_8bit). channel_scratch, span_scratch, work: (n_parts, ...),
+    each part's rows. Other arguments as edgewalk.raster_rows'.
 
     A Python loop, calling the raster and shade kernels once a band (about 3 us a call, 0.3 ms for
     the 60 bands of a 1080p Phong frame): one kernel calling both compiled 3 s longer on a first
@@ -280,6 +303,12 @@ def _draw_part(part, n_parts, bands, band_rows, bin_lo, bin_hi, bin_tris, screen
             phong_rows(row_lo, row_hi, tri_id, gbuf, band_row0, normal_at, position_at, color_at, colors, draw_face,
                        draw_facing, face_normals, material, lights, background, quantized, out, image, want_normal,
                        normal_out, lit_rows)
+        elif resolving is not None:
+            # The band's rows as views from row 0 (resolve_band's one band of one: all their rows).
+            how, colors, quantized, out = resolving
+            rows = row_hi - row_lo
+            resolve_band(0, 1, how, tri_id[:rows], gbuf[:rows], 0, colors, background, quantized, out[row_lo:row_hi],
+                         image[row_lo:row_hi])
 
 
 class _BandQueue:
