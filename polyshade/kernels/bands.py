@@ -1,5 +1,7 @@
 """The raster stage in bands of rows, on the current threads; for Phong, each band lit as soon as it
-is drawn, while its G-buffer is in the cache.
+is drawn, while its G-buffer is in the cache (and, for an image whose depth is not kept, Gouraud
+into 8 bits, none and flat in the same bands, each with a depth buffer of its part's: draw_direct,
+draw_resolved).
 
 A band is drawn by one part (a thread's run, polyshade.workers), which draws bands in turn until
 none is left: each part takes the next band not yet taken (top to bottom), calling the edge walker
@@ -170,9 +172,9 @@ def draw_phong(screen, fixed, extra_screen, extra_fixed, channels, channels_back
     normal output (shade.surface_normals). depth: the frame's (H, W) depth buffer, or None to keep
     depth only a band at a time, like the ids (then size gives (H, W)). The triangle ids are a
     band's too, in the cache with its G-buffer: nothing reads them after the band is lit, and a
-    whole frame's (8 MB at 1080p,
-    filled with -1 and written back to memory) cost ico7 Phong at 1080p, two threads, 0.6-1.9 ms
-    of raster time (16.7-20.7 against 16.1-18.8 ms, 4 alternated rounds).
+    whole frame's (8 MB at 1080p, filled with -1 and written back to memory) cost ico7 Phong at
+    1080p, two threads, 0.6-1.9 ms of raster time (16.7-20.7 against 16.1-18.8 ms, 4 alternated
+    rounds).
     """
     height, width = depth.shape if depth is not None else size
     band_rows = -(-height // n_bands)
