@@ -175,9 +175,10 @@ MIN_RASTER_WORK_PER_BAND = 65536
 CACHE_BANDS_DEPTH_COMPLEXITY = 1.5
 BAND_CACHE_BYTES = 2 * 1024 * 1024
 BAND_SCAN_PIXELS = 50
-# Direct Gouraud whose depth is not kept (render_frame's keep_depth=False) is drawn in Phong's
-# bands, each with a depth buffer of its own in the cache, when the frame has at least this many
-# pixels a drawn triangle: the frame's depth buffer (8 bytes a pixel, filled and written back to
+# Direct Gouraud (and none and flat without channels) whose depth is not kept (render_frame's
+# keep_depth=False) is drawn in Phong's bands, each with a depth buffer of its own in the cache
+# (none and flat: and ids, each band resolved right after it is drawn), when the frame has at
+# least this many pixels a drawn triangle: the frame's depth buffer (8 bytes a pixel, filled and written back to
 # memory) then costs more than what the bands add a triangle (binning, set-up again where a band
 # edge cuts it). Raster stage, alternated with the frame's depth kept (st3.py, min of 10-20):
 # ico6 at 3840x2160 (200 pixels a triangle), two threads, 21.5-22.0 -> 14.0-14.4 ms; ico7 at
@@ -245,9 +246,10 @@ def render_frame(mesh, scene, threads=None, aovs=(), output="float", keep_depth=
     as the pixels are resolved (no float image is made: the fast path of render()). sRGB output
     needs "float" (render() takes care of that).
     keep_depth: False when the caller needs neither Frame.depth nor Frame.coverage (both are then
-    None), as for an image written to a file: a Phong frame (and a Gouraud one with few triangles
-    for its pixels, BANDED_DIRECT_PIXELS_PER_TRIANGLE) then keeps its depth buffer only a band at a
-    time, in the cache, instead of filling and writing the frame's (16 MB at 1080p).
+    None), as for an image written to a file: a Phong frame (and a Gouraud, none or flat one with
+    few triangles for its pixels, BANDED_DIRECT_PIXELS_PER_TRIANGLE, without the wireframe or the
+    normal output) then keeps its depth buffer only a band at a time, in the cache, instead of
+    filling and writing the frame's (16 MB at 1080p).
     """
     if output not in ("float", "uint8"):
         raise SceneError(f"unknown output type {output!r}; choose float or uint8")
