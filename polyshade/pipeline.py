@@ -178,9 +178,9 @@ BAND_SCAN_PIXELS = 50
 # Direct Gouraud (and none and flat without channels) whose depth is not kept (render_frame's
 # keep_depth=False) is drawn in Phong's bands, each with a depth buffer of its own in the cache
 # (none and flat: and ids, each band resolved right after it is drawn), when the frame has at
-# least this many pixels a drawn triangle: the frame's depth buffer (8 bytes a pixel, filled and written back to
-# memory) then costs more than what the bands add a triangle (binning, set-up again where a band
-# edge cuts it). Raster stage, alternated with the frame's depth kept (st3.py, min of 10-20):
+# least this many pixels a drawn triangle: the frame's depth buffer (8 bytes a pixel, filled and
+# written back to memory) then costs more than what the bands add a triangle (binning, set-up
+# again where a band edge cuts it). Raster stage, alternated with the frame's depth kept (st3.py, min of 10-20):
 # ico6 at 3840x2160 (200 pixels a triangle), two threads, 21.5-22.0 -> 14.0-14.4 ms; ico7 at
 # 1080p (19), two threads 8.4-8.9 -> 7.8-8.3 ms, one thread 15.8-16.1 -> 15.2-15.3 ms; ico8 at
 # 1080p (4.8), slower: two threads 16.2-17.3 -> 17.1-17.7 ms, one thread 31.1 -> 33.1-34.2 ms.
@@ -425,7 +425,7 @@ def _render(mesh, scene, aovs, quantized, keep_depth):
     elif banded and direct:
         bands.draw_direct(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels,
                           extra_channels_back, draw_tris, draw_facing, draw_rows, scene.perspective_correct,
-                          visibility_pass, n_bands, n_parts, depth, counters, image, background, size=(height, width))
+                          visibility_pass, n_bands, n_parts, counters, image, background)
     elif banded:
         # The raster stage's time then includes the lighting (the shade stage's work for Phong).
         bands.draw_phong(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels,

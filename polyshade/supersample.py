@@ -38,8 +38,9 @@ class FilteredFrame:
     intensity (H, W, 3) float64, coverage (H, W) bool (any sample covered), coverage_fraction (H, W)
     float64 in [0, 1], foreground (H, W, 3) float64, depth (H, W) float64 z_ndc (these three None
     when render_filtered was told nothing needs them), normal (H, W, 3) float64 or None (only when
-    the "normal" AOV was asked for), camera (resolved), stats (of the supersampled render), factor. image (H, W, 3) uint8: the quantised colours, set instead of the
-    float arrays (then None) when render_filtered took the 8-bit fast path.
+    the "normal" AOV was asked for), camera (resolved), stats (of the supersampled render), factor.
+    image (H, W, 3) uint8: the quantised colours, set instead of the float arrays (then None) when
+    render_filtered took the 8-bit fast path.
     """
 
     intensity: np.ndarray

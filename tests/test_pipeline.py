@@ -337,10 +337,12 @@ def test_gouraud_written_straight_to_8_bits_equals_the_float_path(sphere, monkey
 
 @pytest.mark.parametrize("mode", MODES)
 @pytest.mark.parametrize("extra", [{}, {"camera": {"eye": [0.2, 0.1, 1.05], "near": 0.05}},
-                                   {"cull": "none", "camera": {"eye": [0.0, 0.0, 0.5]}}, {"background": [1.0, 0.5, 0.0]},
-                                   {"wireframe": True}], ids=["plain", "near-clipped", "inside", "background", "wireframe"])
+                                   {"cull": "none", "camera": {"eye": [0.0, 0.0, 0.5]}},
+                                   {"background": [1.0, 0.5, 0.0]}, {"wireframe": True}],
+                         ids=["plain", "near-clipped", "inside", "background", "wireframe"])
 @pytest.mark.parametrize("visibility", ["never", "always"])
-def test_a_frame_that_keeps_no_depth_has_the_same_pixels(sphere, monkeypatch, every_part_split, mode, extra, visibility):
+def test_a_frame_that_keeps_no_depth_has_the_same_pixels(sphere, monkeypatch, every_part_split, mode, extra,
+                                                         visibility):
     # keep_depth=False: Phong, direct Gouraud, none and flat keep depth (and ids) a band at a time
     # (their own bands, not the frame's rows), the other paths an internal frame buffer; the image
     # and every count but the band count are the same, and depth and coverage are not handed out.
@@ -349,7 +351,7 @@ def test_a_frame_that_keeps_no_depth_has_the_same_pixels(sphere, monkeypatch, ev
 
     monkeypatch.setattr(pipeline, "VISIBILITY_PASS", visibility)
     monkeypatch.setattr(bands, "BAND_BYTES", 131 * 12 * 5)  # bands of 5 rows: many of them at this size
-    monkeypatch.setattr(pipeline, "BANDED_DIRECT_PIXELS_PER_TRIANGLE", 0)  # Gouraud in bands whatever its triangles
+    monkeypatch.setattr(pipeline, "BANDED_DIRECT_PIXELS_PER_TRIANGLE", 0)  # in bands whatever the triangles
     scene = _scene(mode, size=(131, 87), **extra)
     for threads in (1, 3):
         for output in ("uint8", "float"):

@@ -211,19 +211,18 @@ def draw_resolved(screen, fixed, extra_screen, extra_fixed, channels, channels_b
 
 def draw_direct(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels,
                 extra_channels_back, draw_tris, draw_facing, draw_rows, perspective, visibility_pass, n_bands, n_parts,
-                depth, counters, rgb_8bit, background, size=None):
+                counters, rgb_8bit, background):
     """Gouraud straight into the (H, W, 3) uint8 framebuffer rgb_8bit (rasterize's direct path) in
     n_bands bands of rows (see rows_per_band), each drawn with a depth buffer and triangle ids of its
-    part's, in the cache, when depth is None (the frame's depth is then not kept; size gives (H, W)),
-    else into the frame's depth. Arguments as rasterize's.
+    part's, in the cache (the frame's depth is not kept). Arguments as rasterize's.
     """
     if not rgb_8bit.flags.c_contiguous:
         raise ValueError("draw_direct: rgb_8bit must be C-contiguous (the edge walker writes its rows flat)")
-    height, width = depth.shape if depth is not None else size
+    height, width = rgb_8bit.shape[:2]
     band_rows = -(-height // n_bands)
     n_buffers = min(n_parts, n_bands)
     tri_ids = scratch.take("band_tri_ids", (n_buffers, band_rows if visibility_pass else 0, width), np.int32)
-    depths = depth if depth is not None else scratch.take("band_depths", (n_buffers, band_rows, width))
+    depths = scratch.take("band_depths", (n_buffers, band_rows, width))
     gbufs = scratch.take("band_gbufs", (n_buffers, 0, 0, width))  # the direct path has none
     _draw(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels, extra_channels_back,
           draw_tris, None, draw_facing, draw_rows, perspective, visibility_pass, n_bands, n_parts, height, width,
@@ -258,8 +257,8 @@ def _draw(screen, fixed, extra_screen, extra_fixed, channels, channels_back, ext
 
 def _draw_part(part, n_parts, bands, band_rows, bin_lo, bin_hi, bin_tris, screen, fixed, extra_screen, extra_fixed,
                channels, channels_back, extra_channels, extra_channels_back, draw_tris, draw_face, draw_facing,
-               draw_rows, perspective, visibility_pass, depths, tri_ids, counters, gbufs, banded, direct, framebuffer_rows,
-               image, background, channel_scratch, span_scratch, lighting, work, resolving):
+               draw_rows, perspective, visibility_pass, depths, tri_ids, counters, gbufs, banded, direct,
+               framebuffer_rows, image, background, channel_scratch, span_scratch, lighting, work, resolving):
     """The bands of the frame that `bands` (a _BandQueue) hands this part, in turn until none is left
     (polyshade.workers.run_parts runs the parts on their threads; the kernels release the GIL).
 

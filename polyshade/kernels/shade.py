@@ -129,8 +129,9 @@ def phong_rows(row_lo, row_hi, tri_id, gbuf, band_row0, normal_at, position_at, 
 
     colors, background, quantized, out, out_8bit: as resolve()'s. tri_id: (rows, W) int32 and gbuf:
     (rows, C, W) float64 planar channels, row r of the frame at tri_id[r - band_row0] and gbuf[r -
-    band_row0] (both may hold just these rows); normal_at / position_at / color_at: the first of the three channels holding the
-    world-space normal (not unit), the world position and the surface colour (-1: not there; then
+    band_row0] (both may hold just these rows); normal_at / position_at / color_at: the first of
+    the three channels holding the world-space normal (not unit), the world position and the
+    surface colour (-1: not there; then
     the face normal, and the material colour colors[0]). draw_face: (T,) source face of each draw
     triangle; draw_facing: (T,) +1 / -1, a visible back face is lit with its normal flipped;
     face_normals: (m, 3) unit world space, the fallback of an interpolated normal too short to
