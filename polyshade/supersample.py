@@ -78,8 +78,9 @@ def render_filtered(mesh, scene, factor=1, *, threads=None, aovs=(), quantized=F
     below). quantized: the caller only needs 8-bit colours; without supersampling and sRGB the
     frame is then quantised as it is resolved (FilteredFrame.image) and no float image is made.
     alpha: whether the caller needs the coverage (for an alpha channel); on that 8-bit path,
-    without alpha and without the depth or coverage output, the frame keeps no depth buffer
-    (render_frame's keep_depth) and depth, coverage and coverage_fraction are None.
+    without alpha and without any AOV (the normal output zeroes its background from the coverage),
+    the frame keeps no depth buffer (render_frame's keep_depth) and depth, coverage and
+    coverage_fraction are None.
     """
     from .pipeline import render_frame
 
@@ -88,7 +89,7 @@ def render_filtered(mesh, scene, factor=1, *, threads=None, aovs=(), quantized=F
                                                          height=scene.height * factor)
     wanted = tuple(a for a in aovs if a == "normal")
     if quantized and factor == 1 and not scene.srgb:
-        keep_depth = alpha or "depth" in aovs or "coverage" in aovs
+        keep_depth = alpha or bool(aovs)  # every AOV reads depth or coverage (normal: its background)
         frame = render_frame(mesh, big, threads=threads, aovs=wanted, output="uint8", keep_depth=keep_depth)
         cover = frame.coverage
         return FilteredFrame(intensity=None, coverage=cover,

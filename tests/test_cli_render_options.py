@@ -141,6 +141,17 @@ def test_aov_normal(tmp_path):
     assert np.allclose(np.linalg.norm(normals[cover], axis=-1), 1, atol=1e-6)
 
 
+@pytest.mark.parametrize("mode", ["flat", "gouraud", "phong"])
+def test_aov_normal_alone_is_the_normal_beside_the_coverage(tmp_path, mode):
+    # Without --alpha or a depth / coverage output the image path keeps no depth; the normal
+    # output still zeroes its background from the coverage.
+    cli("render", SPHERE, *SMALL, "--eye", "0,0,3", "--mode", mode, "--aov", "normal", "-o", tmp_path / "a.png")
+    cli("render", SPHERE, *SMALL, "--eye", "0,0,3", "--mode", mode, "--aov", "normal,coverage",
+        "-o", tmp_path / "b.png")
+    assert np.array_equal(read(tmp_path / "a.normal.png"), read(tmp_path / "b.normal.png"))
+    assert np.array_equal(read(tmp_path / "a.png"), read(tmp_path / "b.png"))
+
+
 def _npy_normal(tmp_path):
     cli("render", SPHERE, *SMALL, "--eye", "0,0,3", "--aov", "normal", "-o", tmp_path / "n.npy")
     return tmp_path / "n.normal.npy"
