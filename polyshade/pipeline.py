@@ -420,8 +420,7 @@ def _render(mesh, scene, aovs, quantized, keep_depth):
         timer.lap("shade")  # the flat colours are the shade stage's work, as they are unbanded
         bands.draw_resolved(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels,
                             extra_channels_back, draw_tris, draw_facing, draw_rows, scene.perspective_correct,
-                            n_bands, n_parts, counters, how, colors, background, quantized, intensity, image,
-                            (height, width))
+                            n_bands, n_parts, counters, how, colors, background, quantized, intensity, image)
     elif banded and direct:
         bands.draw_direct(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels,
                           extra_channels_back, draw_tris, draw_facing, draw_rows, scene.perspective_correct,
@@ -432,7 +431,7 @@ def _render(mesh, scene, aovs, quantized, keep_depth):
                          extra_channels_back, draw_tris, draw_face, draw_facing, draw_rows, scene.perspective_correct,
                          visibility_pass, n_bands, n_parts, depth, counters, layout.normal, layout.position,
                          layout.color, material_color(material), shading.face_normals, material, lights, background,
-                         quantized, intensity, image, normal, size=(height, width))
+                         quantized, intensity, image, normal)
     else:
         bands.rasterize(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels,
                         extra_channels_back, draw_tris, draw_facing, draw_rows, scene.perspective_correct,

@@ -163,20 +163,19 @@ def rasterize(screen, fixed, extra_screen, extra_fixed, channels, channels_back,
 def draw_phong(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels, extra_channels_back,
                draw_tris, draw_face, draw_facing, draw_rows, perspective, visibility_pass, n_bands, n_parts, depth,
                counters, normal_at, position_at, color_at, colors, face_normals, material, lights,
-               background, quantized, out, out_8bit, normal_out, size=None):
+               background, quantized, out, out_8bit, normal_out):
     """The raster and shade stages of a Phong frame: each of n_bands bands (see rows_per_band) is
     drawn (edgewalk.raster_rows) into its part's band G-buffer and triangle ids and then lit from
     them (shade.phong_rows), in n_parts parts on the current threads.
 
     Arguments as rasterize's and shade.phong_rows'; normal_out: None, or (H, W, 3) float64 to get the
     normal output (shade.surface_normals). depth: the frame's (H, W) depth buffer, or None to keep
-    depth only a band at a time, like the ids (then size gives (H, W)). The triangle ids are a
-    band's too, in the cache with its G-buffer: nothing reads them after the band is lit, and a
-    whole frame's (8 MB at 1080p, filled with -1 and written back to memory) cost ico7 Phong at
+    depth only a band at a time, like the ids. The triangle ids are a band's too, in the cache
+    with its G-buffer: nothing reads them after the band is lit, and a whole frame's (8 MB at 1080p, filled with -1 and written back to memory) cost ico7 Phong at
     1080p, two threads, 0.6-1.9 ms of raster time (16.7-20.7 against 16.1-18.8 ms, 4 alternated
     rounds).
     """
-    height, width = depth.shape if depth is not None else size
+    height, width = (out_8bit if quantized else out).shape[:2]
     band_rows = -(-height // n_bands)
     n_buffers = min(n_parts, n_bands)
     gbufs = scratch.take("band_gbufs", (n_buffers, band_rows, channels.shape[1], width))
@@ -190,15 +189,15 @@ def draw_phong(screen, fixed, extra_screen, extra_fixed, channels, channels_back
 
 def draw_resolved(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels,
                   extra_channels_back, draw_tris, draw_facing, draw_rows, perspective, n_bands, n_parts, counters, how,
-                  colors, background, quantized, out, out_8bit, size):
+                  colors, background, quantized, out, out_8bit):
     """The raster and shade stages of a frame without channels (none, flat) whose depth is not kept:
     each of n_bands bands (rows_per_band) is drawn (edgewalk.raster_rows) into a depth buffer and
     triangle ids of its part's, in the cache, and resolved from them right away (shade.resolve_band
     on the band's rows), in n_parts parts on the current threads. how, colors, background,
-    quantized, out, out_8bit: as shade.resolve()'s; size: (H, W); the channels have none (C = 0).
+    quantized, out, out_8bit: as shade.resolve()'s; the channels have none (C = 0).
     Other arguments as rasterize's.
     """
-    height, width = size
+    height, width = (out_8bit if quantized else out).shape[:2]
     band_rows = -(-height // n_bands)
     n_buffers = min(n_parts, n_bands)
     tri_ids = scratch.take("band_tri_ids", (n_buffers, band_rows, width), np.int32)
