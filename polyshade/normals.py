@@ -115,7 +115,8 @@ def _normalize_rows(vectors: np.ndarray, min_length) -> tuple[np.ndarray, np.nda
 
 
 def _welded_vertex_sums(corner_welded, face_unit, weight, n_welded):
-    """(sums (w,3), weight_sums (w,), corner_count (w,)) of kernels.normals.welded_vertex_sums."""
+    """(sums (w,3), weight_sums (w,), corner_count (w,)) of kernels.normals.welded_vertex_sums;
+    weight: (m, 1) or (m, 3), _face_weights'."""
     sums, weight_sums = np.empty((n_welded, 3)), np.empty(n_welded)
     corner_count = np.empty(n_welded, np.int64)
     welded_vertex_sums(corner_welded, face_unit, weight, sums, weight_sums, corner_count)
@@ -131,19 +132,18 @@ def _corner_groups(corner_welded: np.ndarray, n_welded: int) -> tuple[np.ndarray
     return group_start, group_corners
 
 
-def _corner_weights(mode: str, vertices, triangles, cross, face_unit) -> np.ndarray:
-    """Weight (c,) float64 of each corner's face in its vertex normal; 0 for zero-area faces."""
-    m = len(triangles)
+def _face_weights(mode: str, vertices, triangles, cross, face_unit) -> np.ndarray:
+    """Weight of each face in the vertex normals of its corners, 0 for zero-area faces: (m, 1) the
+    same at every corner (mean: 1, area: the face's area), or (m, 3) one per corner (angle)."""
     nondegenerate = np.any(face_unit != 0.0, axis=1)
     if mode == "mean":
-        weight = np.repeat(nondegenerate.astype(np.float64), 3)
+        weight = nondegenerate.astype(np.float64)[:, None]
     elif mode == "area":
         area = 0.5 * _row_lengths(cross)[0]  # scale-safe (see _row_lengths)
-        weight = np.repeat(np.where(nondegenerate, area, 0.0), 3)
+        weight = np.where(nondegenerate, area, 0.0)[:, None]
     else:  # angle
-        weight = np.where(nondegenerate[:, None], corner_angles(vertices, triangles), 0.0).reshape(-1)
-    assert weight.shape == (3 * m,)
-    return weight
+        weight = np.where(nondegenerate[:, None], corner_angles(vertices, triangles), 0.0)
+    return np.ascontiguousarray(weight)
 
 
 def _averaged_corner_normals(mode, vertices, triangles, corner_welded, n_welded, face_unit, cross,
@@ -153,13 +153,14 @@ def _averaged_corner_normals(mode, vertices, triangles, corner_welded, n_welded,
     Corners whose sum cancels (or that only touch zero-area faces) get their face normal, and
     failing that ARBITRARY_UNIT_NORMAL.
     """
-    weight = _corner_weights(mode, vertices, triangles, cross, face_unit)
+    weight = _face_weights(mode, vertices, triangles, cross, face_unit)
     if crease_angle is None:
         # Every face at the vertex: one sum per welded vertex, shared by its corners.
         sums, weight_sums, _ = _welded_vertex_sums(corner_welded, face_unit, weight, n_welded)
         sums = sums[corner_welded]
         weight_sums = weight_sums[corner_welded]
     else:
+        weight = np.broadcast_to(weight, (len(triangles), 3)).reshape(-1)  # (c,): a corner's weight
         contrib = np.repeat(face_unit, 3, axis=0) * weight[:, None]  # (c,3)
         cos_limit = math.cos(math.radians(crease_angle))
         # Tolerance so that faces exactly at the crease angle (e.g. coplanar ones at 0) stay in.
@@ -244,9 +245,11 @@ def build_shading_mesh(mesh, normals: str = "mean", crease_angle: float | None =
     n_welded = int(mesh.position_ids.max()) + 1 if len(mesh.position_ids) else 0
 
     if normals != "file" and crease_angle is None:
-        fast = _shared_vertex_normals(normals, vertices, triangles, corner_welded, n_welded, face_unit, cross)
-        if fast is not None:
-            return _shading_mesh(mesh, vertices, fast[0], fast[1], corner_file_vertex, fast[2], face_unit)
+        welded_normals = _shared_vertex_normals(normals, vertices, triangles, corner_welded, n_welded, face_unit,
+                                                cross)
+        if welded_normals is not None:  # the shading vertices are the welded vertices the faces use
+            return _shading_mesh(mesh, vertices, corner_welded, n_welded, welded_normals, corner_file_vertex,
+                                 face_unit)
 
     groups = _corner_groups(corner_welded, n_welded)
     if normals == "file":
@@ -257,62 +260,69 @@ def build_shading_mesh(mesh, normals: str = "mean", crease_angle: float | None =
 
     corner_vertex, first_corner = assign_shading_vertices(groups[0], groups[1],
                                                           np.ascontiguousarray(corner_normals))
-    return _shading_mesh(mesh, vertices, corner_vertex, corner_normals[first_corner],
-                         corner_file_vertex, corner_file_vertex[first_corner], face_unit)
+    return _shading_mesh(mesh, vertices, corner_vertex, len(first_corner), corner_normals[first_corner],
+                         corner_file_vertex, face_unit)
 
 
-def _shading_mesh(mesh, vertices, corner_vertex, vertex_normals, corner_file_vertex, first_file_vertex,
+def _shading_mesh(mesh, vertices, corner_vertex, n_vertices, vertex_normals, corner_file_vertex,
                   face_unit) -> ShadingMesh:
-    order, new_id = _first_use_order(corner_vertex, len(first_file_vertex))
-    first_file_vertex = first_file_vertex[order]
+    """The ShadingMesh of shading vertices corner_vertex (c,) int numbers (n_vertices of them, some
+    perhaps unused), with vertex_normals (n_vertices, 3) unit normals, renumbered in the order the
+    faces first use them (_first_use_order); a vertex's position (and colour) is its first
+    corner's file vertex's."""
+    order, first_corner, corner_new = _first_use_order(corner_vertex, n_vertices)
+    first_file_vertex = corner_file_vertex[first_corner]
     colors = None
     if mesh.vertex_colors is not None:
         colors = _readonly(mesh.vertex_colors[first_file_vertex])
     return ShadingMesh(
-        positions=_readonly(vertices[first_file_vertex]),
-        normals=_readonly(np.ascontiguousarray(vertex_normals[order])),
-        triangles=_readonly(new_id[corner_vertex].reshape(-1, 3)),
+        positions=_readonly(_gather_rows(vertices, first_file_vertex)),
+        normals=_readonly(_gather_rows(vertex_normals, order)),
+        triangles=_readonly(corner_new.reshape(-1, 3)),
         face_normals=_readonly(face_unit),
         colors=colors,
     )
 
 
+def _gather_rows(source, rows):
+    """source[rows] of (n, 3) float64 rows (kernels.normals.gather_rows)."""
+    # One signature for every caller: a read-only float64 source, int64 rows.
+    source = np.ascontiguousarray(source, dtype=np.float64).view()
+    source.setflags(write=False)
+    out = np.empty((len(rows), 3))
+    normal_kernels.gather_rows(source, np.ascontiguousarray(rows, dtype=np.int64), out)
+    return out
+
+
 def _first_use_order(corner_vertex, n_vertices):
-    """(order, new_id): shading vertices renumbered in the order the faces first use them.
+    """(order, first_corner, corner_new): the used vertices renumbered in the order the faces first
+    use them (kernels.normals.number_by_first_use).
 
     The renderer reads its per-vertex arrays (screen positions, channels) face by face; numbered
     this way, consecutive faces read neighbouring rows instead of rows scattered over the whole
     array (an icosphere's midpoint vertices lie far from their faces' corners), which took a third
-    of the edge walker's time on 1.3M faces. order: (k,) old index of each new vertex; new_id: (k,)
-    int32 new index of each old vertex. Every shading vertex is used by some corner.
+    of the edge walker's time on 1.3M faces. order: (k,) int64 old number of each new vertex;
+    first_corner: (k,) int64 its first corner; corner_new: (c,) int32 the new number of every
+    corner's vertex.
     """
-    corner_vertex = np.asarray(corner_vertex, dtype=np.int64)
-    corners = np.arange(len(corner_vertex))
+    corner_vertex = np.ascontiguousarray(corner_vertex)
+    new_id = np.full(n_vertices, -1, np.int32)
+    order = np.empty(n_vertices, np.int64)
     first_corner = np.empty(n_vertices, np.int64)
-    first_corner[corner_vertex[::-1]] = corners[::-1]   # the last write wins: the first corner
-    order = np.argsort(first_corner, kind="stable")
-    new_id = np.empty(n_vertices, np.int32)
-    new_id[order] = np.arange(n_vertices, dtype=np.int32)
-    return order, new_id
+    corner_new = np.empty(len(corner_vertex), np.int32)
+    used = normal_kernels.number_by_first_use(corner_vertex, new_id, order, first_corner, corner_new)
+    return order[:used], first_corner[:used], corner_new
 
 
 def _shared_vertex_normals(mode, vertices, triangles, corner_welded, n_welded, face_unit, cross):
     """Fast path without crease angle: one normal per welded vertex, if none needs a fallback.
 
-    Returns (corner_vertex (c,) int32, normals (k,3), first_file_vertex (k,)) with one shading
-    vertex per used welded vertex, or None when some vertex sum cancelled (then the per-corner
-    path splits those vertices).
+    Returns the unit normal (n_welded, 3) of every welded vertex (rows of unused ones are 0), or
+    None when some vertex sum cancelled (then the per-corner path splits those vertices).
     """
-    weight = _corner_weights(mode, vertices, triangles, cross, face_unit)
+    weight = _face_weights(mode, vertices, triangles, cross, face_unit)
     sums, weight_sums, corner_count = _welded_vertex_sums(corner_welded, face_unit, weight, n_welded)
-    used = corner_count > 0
     normals, ok = _normalize_rows(sums, RELATIVE_CANCELLATION * weight_sums)
-    if not np.all(ok[used]):
+    if not np.all(ok[corner_count > 0]):
         return None
-    # Number the used welded vertices in order; each remembers its first corner's file vertex.
-    compact = np.cumsum(used) - 1
-    first_corner = np.empty(n_welded, dtype=np.int64)
-    corners = np.arange(len(corner_welded))
-    first_corner[corner_welded[::-1]] = corners[::-1]  # the last write wins: the first corner
-    first_file_vertex = triangles.reshape(-1)[first_corner[used]]
-    return compact[corner_welded].astype(np.int32), normals[used], first_file_vertex
+    return normals

@@ -33,7 +33,9 @@ import threading
 # order on this 2-core VM (2026-12-13); a kernel's callees count with the first kernel to call them.
 PLAN = (
     ("normals.face_normals", "f64[2]ro i32[2]ro f64[2] f64[2]", 0.5),
-    ("normals.welded_vertex_sums", "i32[1] f64[2] f64[1] f64[2] f64[1] i64[1]", 0.15),
+    ("normals.welded_vertex_sums", "i32[1] f64[2] f64[2] f64[2] f64[1] i64[1]", 0.15),
+    ("normals.number_by_first_use", "i32[1] i32[1] i64[1] i64[1] i32[1]", 0.1),
+    ("normals.gather_rows", "f64[2]ro i64[1] f64[2]", 0.1),
     ("normals.normalize_rows", "f64[2] f64[1]ro f64[2] bool[1]", 0.1),
     ("normals.signed_volume_sum", "f64[2]ro i32[2]ro f64[1]", 0.15),
     ("topology.weld_bits", "u64[2] i32[1] i32[1] i32[1]", 0.15),

@@ -4,6 +4,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from polyshade.errors import MeshError, SceneError
 from polyshade.mesh import Mesh
@@ -210,21 +212,55 @@ def test_real_mesh_shading_is_finite_and_unit():
     assert len(mesh.shading(crease_angle=40).positions) > len(mesh.shading().positions)
 
 
-def test_welded_vertex_sums_are_bincounts_bit_for_bit():
+@pytest.mark.parametrize("per_corner", [True, False])
+def test_welded_vertex_sums_are_bincounts_bit_for_bit(per_corner):
     from polyshade.normals import _welded_vertex_sums
 
     rng = np.random.default_rng(11)
     n_welded, m = 50, 400
     corner_welded = rng.integers(0, n_welded - 5, 3 * m).astype(np.int32)  # the last 5 unused
     face_normals = rng.normal(size=(m, 3))
-    weight = rng.uniform(0.0, 3.0, 3 * m)
+    # One weight per corner (angle), or one per face for its three corners (mean, area).
+    weight = rng.uniform(0.0, 3.0, (m, 3 if per_corner else 1))
     sums, weight_sums, count = _welded_vertex_sums(corner_welded, face_normals, weight, n_welded)
-    contrib = np.repeat(face_normals, 3, axis=0) * weight[:, None]
+    corner_weight = np.broadcast_to(weight, (m, 3)).reshape(-1)
+    contrib = np.repeat(face_normals, 3, axis=0) * corner_weight[:, None]
     expected = np.stack([np.bincount(corner_welded, weights=contrib[:, j], minlength=n_welded) for j in range(3)], axis=1)
     assert np.array_equal(sums, expected)
-    assert np.array_equal(weight_sums, np.bincount(corner_welded, weights=weight, minlength=n_welded))
+    assert np.array_equal(weight_sums, np.bincount(corner_welded, weights=corner_weight, minlength=n_welded))
     assert np.array_equal(count, np.bincount(corner_welded, minlength=n_welded))
     assert not count[-5:].any()
+
+
+@given(st.lists(st.integers(0, 30), min_size=0, max_size=300))
+@settings(max_examples=60, deadline=None)
+def test_first_use_order_is_the_stable_sort_by_first_corner(corner_vertex):
+    from polyshade.normals import _first_use_order
+
+    corner_vertex = np.array(corner_vertex, np.int32)
+    order, first_corner, corner_new = _first_use_order(corner_vertex, 31)
+    # The numpy formulation it replaced: every used vertex's first corner, sorted.
+    used = np.unique(corner_vertex)
+    first = np.array([np.flatnonzero(corner_vertex == v)[0] for v in used], np.int64)
+    by_first_use = np.argsort(first, kind="stable")
+    assert np.array_equal(order, used[by_first_use])
+    assert np.array_equal(first_corner, first[by_first_use])
+    new_id = np.full(31, -1)
+    new_id[order] = np.arange(len(order))
+    assert np.array_equal(corner_new, new_id[corner_vertex]) and corner_new.dtype == np.int32
+    # numbered in order of first use: the first corner of new vertex k comes before that of k + 1
+    assert np.all(np.diff(first_corner) > 0)
+
+
+def test_gather_rows_is_fancy_indexing():
+    from polyshade.normals import _gather_rows
+
+    rng = np.random.default_rng(3)
+    source = rng.normal(size=(40, 3))
+    source.setflags(write=False)  # the mesh's vertices are read-only
+    rows = rng.integers(0, 40, 100)
+    assert np.array_equal(_gather_rows(source, rows), source[rows])
+    assert np.array_equal(_gather_rows(source[:0], rows[:0]), np.zeros((0, 3)))
 
 
 def _unit_rows_reference(vectors, min_length):

@@ -105,22 +105,25 @@ def assign_shading_vertices(group_start, group_corners, corner_normals):
 
 
 @njit(cache=True, nogil=True)
-def welded_vertex_sums(corner_welded, face_normals, corner_weight, sums, weight_sums, corner_count):
+def welded_vertex_sums(corner_welded, face_normals, weight, sums, weight_sums, corner_count):
     """Per welded vertex, the weighted sum of the normals of the faces around it, in one pass.
 
-    corner_welded (c,) welded vertex id of each corner; face_normals (m,3) unit; corner_weight (c,)
-    the weight of corner c's face at that corner. Outputs, zeroed here: sums (w,3) float64,
-    weight_sums (w,) float64, corner_count (w,) int64. Corners are added in corner order, so the
-    sums are bit for bit those of np.bincount(corner_welded, weights=...) over the repeated face
-    normals, without the (c,3) temporaries (a third of the preparation time of a 1.3M-face mesh).
+    corner_welded (c,) welded vertex id of each corner; face_normals (m,3) unit; weight (m, 3) the
+    weight of face f at its corner k (weight[f, k]), or (m, 1) one weight a face for all three
+    corners (mean, area: no (c,) array of repeated weights). Outputs, zeroed here: sums (w,3)
+    float64, weight_sums (w,) float64, corner_count (w,) int64. Corners are added in corner order,
+    so the sums are bit for bit those of np.bincount(corner_welded, weights=...) over the repeated
+    face normals, without the (c,3) temporaries (a third of the preparation time of a 1.3M-face
+    mesh).
     """
     sums[:] = 0.0
     weight_sums[:] = 0.0
     corner_count[:] = 0
+    per_corner = weight.shape[1] == 3
     for c in range(corner_welded.shape[0]):
         v = corner_welded[c]
         f = c // 3
-        w = corner_weight[c]
+        w = weight[f, c - 3 * f] if per_corner else weight[f, 0]
         sums[v, 0] += face_normals[f, 0] * w
         sums[v, 1] += face_normals[f, 1] * w
         sums[v, 2] += face_normals[f, 2] * w
@@ -218,3 +221,42 @@ def signed_volume_sum(vertices, triangles, centre):
         cz = vertices[k, 2] - centre[2]
         total += ax * (by * cz - bz * cy) + ay * (bz * cx - bx * cz) + az * (bx * cy - by * cx)
     return total
+
+
+@njit(cache=True, nogil=True)
+def number_by_first_use(corner_vertex, new_id, order, first_corner, corner_new):
+    """Renumber vertices in the order the corners first use them. Returns how many are used.
+
+    corner_vertex (c,) int: the vertex of every corner (in any numbering of n vertices, some of
+    which may be unused). Outputs: new_id (n,) int32, set to -1 beforehand by the caller, then the
+    new number of every used vertex; order (n,) int64, order[k] the old number of new vertex k;
+    first_corner (n,) int64, the first corner of new vertex k; corner_new (c,) int32, the new
+    number of every corner's vertex. Only the first (returned count) entries of order and
+    first_corner are written.
+
+    One pass where numpy needed a scatter of reversed corner numbers, a stable argsort and three
+    gathers (1.3M faces: 0.16 s against about 20 ms here).
+    """
+    n_new = 0
+    for c in range(corner_vertex.shape[0]):
+        v = corner_vertex[c]
+        k = new_id[v]
+        if k < 0:
+            k = n_new
+            new_id[v] = k
+            order[k] = v
+            first_corner[k] = c
+            n_new += 1
+        corner_new[c] = k
+    return n_new
+
+
+@njit(cache=True, nogil=True)
+def gather_rows(source, rows, out):
+    """out[i] = source[rows[i]] for (n, 3) float64 rows: what numpy's fancy indexing does, without its
+    per-row overhead (1.3M-face mesh: two gathers of 655k rows took 30 ms)."""
+    for i in range(rows.shape[0]):
+        r = rows[i]
+        out[i, 0] = source[r, 0]
+        out[i, 1] = source[r, 1]
+        out[i, 2] = source[r, 2]
