@@ -19,8 +19,8 @@ which cost too much and read files wrongly:
   face, silently wrong when the byte count happens to match: we check every row's count and read
   faces of different sizes correctly.
 
-OBJ is read by polyshade.obj (numpy only; its docstring says which lines and forms it reads), not
-by trimesh, because trimesh 5.2.4's OBJ reader cannot be repaired from its output:
+OBJ is read by polyshade.obj (numpy, and one compiled pass for plain files; its docstring says which
+lines and forms it reads), not by trimesh, because trimesh 5.2.4's OBJ reader cannot be repaired from its output:
 
 - quads are split (0,1,2), (2,3,0) and reordered; with mixed polygon sizes the order differs again;
 - ``usemtl`` chunks are grouped per material and emitted in reverse order;

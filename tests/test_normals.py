@@ -225,7 +225,8 @@ def test_welded_vertex_sums_are_bincounts_bit_for_bit(per_corner):
     sums, weight_sums, count = _welded_vertex_sums(corner_welded, face_normals, weight, n_welded)
     corner_weight = np.broadcast_to(weight, (m, 3)).reshape(-1)
     contrib = np.repeat(face_normals, 3, axis=0) * corner_weight[:, None]
-    expected = np.stack([np.bincount(corner_welded, weights=contrib[:, j], minlength=n_welded) for j in range(3)], axis=1)
+    expected = np.stack([np.bincount(corner_welded, weights=contrib[:, j], minlength=n_welded) for j in range(3)],
+                        axis=1)
     assert np.array_equal(sums, expected)
     assert np.array_equal(weight_sums, np.bincount(corner_welded, weights=corner_weight, minlength=n_welded))
     assert np.array_equal(count, np.bincount(corner_welded, minlength=n_welded))

@@ -228,3 +228,111 @@ def test_split_by_normal_numbers_pairs_by_first_use(case):
     numbered = {pair: i for i, pair in enumerate(dict.fromkeys(pairs))}
     np.testing.assert_array_equal(corner_vertex, [numbered[pair] for pair in pairs])
     np.testing.assert_array_equal(first_corner, [pairs.index(pair) for pair in numbered])
+
+
+# ---- the plain-file pass (kernels/objtext.py)
+
+# Numbers always on the kernel's exact path (at most 15 significant digits, a decimal exponent
+# within +-22), and numbers that may leave it (repr's 17 digits, huge or tiny exponents).
+short_number = st.one_of(
+    st.integers(-10**9, 10**9).map(str),
+    st.floats(-1e6, 1e6).map(lambda x: f"{x:.6f}"),
+    st.floats(-1e12, 1e12).filter(lambda x: x == 0 or abs(x) >= 1e-10).map(lambda x: f"{x:.9g}"),
+    st.floats(-1e12, 1e12).filter(lambda x: x == 0 or abs(x) >= 1e-10).map(lambda x: f"{x:.5E}"),
+    st.sampled_from(["-0", "-0.0", "+1", ".5", "3.", "1e-3", "2.5E+2", "1e22", "-1e-22", "123456789012345",
+                     "0.000000000000000000001", "000000000000000000001.5"]))
+any_number = st.one_of(short_number, st.floats(allow_nan=False, allow_infinity=False).map(repr),
+                       st.sampled_from(["1e23", "1e-23", "1234567890123456", "1e-310", "5e-324",
+                                        "1.7976931348623157e308"]))
+
+
+@st.composite
+def plain_obj_texts(draw, numbers):
+    """A plain OBJ text (v lines of three numbers, faces of positive indices, other lines skipped)
+    with varied blanks, comments and final line end."""
+    blank = st.sampled_from([" "] * 5 + ["\t", "  ", " \t"])
+    n_v = draw(st.integers(3, 10))
+    lines = [["v"] + [draw(numbers) for _ in range(3)] for _ in range(n_v)]
+    for _ in range(draw(st.integers(1, 6))):
+        lines.insert(draw(st.integers(0, len(lines))), ["f"] + [str(draw(st.integers(1, n_v)))
+                                                              for _ in range(draw(st.integers(3, 6)))])
+    for _ in range(draw(st.integers(0, 3))):
+        lines.insert(draw(st.integers(0, len(lines))), draw(other_line))
+    text = ""
+    for tokens in lines:
+        text += draw(st.sampled_from(["", "", " ", "\t"])) + draw(blank).join(tokens)
+        text += draw(st.sampled_from(["", "", "", " ", "\t", " # a comment", "#v 1 2 3"])) + "\n"
+    return text.rstrip("\n") if draw(st.booleans()) else text
+
+
+def _general(data):
+    """read_obj by its numpy code alone."""
+    saved = obj._read_plain
+    obj._read_plain = lambda data: None
+    try:
+        return obj.read_obj(data, "general.obj")
+    finally:
+        obj._read_plain = saved
+
+
+def assert_same_bits(plain, general):
+    assert_same_arrays(plain, general)
+    # -0.0 and 0.0 are equal numbers: the bits must match too
+    assert np.array_equal(plain["vertices"].view(np.uint64), general["vertices"].view(np.uint64))
+
+
+@SETTINGS
+@given(text=plain_obj_texts(short_number))
+def test_plain_files_take_the_compiled_pass_and_read_as_the_general_code(text):
+    data = text.encode()
+    plain = obj._read_plain(data)
+    assert plain is not None
+    assert_same_bits(plain, _general(data))
+
+
+@SETTINGS
+@given(text=plain_obj_texts(any_number))
+def test_numbers_off_the_exact_path_leave_the_file_to_the_general_code(text):
+    data = text.encode()
+    plain = obj._read_plain(data)
+    if plain is not None:
+        assert_same_bits(plain, _general(data))
+
+
+@pytest.mark.parametrize("text", [
+    "v 0 0 0\nv 1 0 0\nv 0 1 0\nvn 0 0 1\nf 1 2 3\n",      # normals
+    "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1//1 2//1 3//1\n",      # a corner with a slash
+    "v 0 0 0\nv 1 0 0\nv 0 1 0\nf -3 -2 -1\n",           # relative indices
+    "v 0 0 0 1\nv 1 0 0 1\nv 0 1 0 1\nf 1 2 3\n",        # w
+    "v 0 0 0 1 0 0\nv 1 0 0 0 1 0\nv 0 1 0 0 0 1\nf 1 2 3\n",  # colours
+    "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 4\n",              # an index past the vertices
+    "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 0 1 2\n",              # index 0
+    "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2\n",                # two corners
+    "v 0 0 1.5.3\nv 1 0 0\nv 0 1 0\nf 1 2 3\n",          # not a number
+    "v 0 0 0.12345678901234567\nv 1 0 0\nv 0 1 0\nf 1 2 3\n",  # 17 digits
+    "v 0 0 1e30\nv 1 0 0\nv 0 1 0\nf 1 2 3\n",           # an exponent beyond 22
+    "v 0 0 0\r\nv 1 0 0\r\nv 0 1 0\r\nf 1 2 3\r\n",      # CR line ends
+    "v 0 0 \\\n0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n",          # a continuation
+    "v 0 0 0\nv 1 0 0\nv 0 1 0\n",                       # no faces
+    "v 0 0\fnan\nv 1 0 0\nv 0 1 0\nf 1 2 3\n",           # a form feed, nan
+])
+def test_what_is_not_plain_goes_to_the_general_code(text):
+    assert obj._read_plain(text.encode()) is None
+
+
+def test_the_bundled_meshes_are_plain(meshes_dir):
+    for path in sorted(meshes_dir.glob("*.obj")):
+        data = path.read_bytes()
+        plain = obj._read_plain(data)
+        assert plain is not None, path.name
+        assert_same_bits(plain, _general(data))
+
+
+def test_a_face_of_many_corners_gets_the_room_it_needs():
+    # 100 vertices and one 100-gon: more corners than three a line, the first room the pass makes.
+    angles = np.linspace(0, 2 * np.pi, 100, endpoint=False)
+    data = ("".join(f"v {np.cos(a):.6f} {np.sin(a):.6f} 0\n" for a in angles)
+            + "f " + " ".join(str(i) for i in range(1, 101)) + "\n").encode()
+    plain = obj._read_plain(data)
+    assert plain is not None and plain["polygon_sizes"] == {100: 1} and len(plain["triangles"]) == 98
+    assert_same_bits(plain, _general(data))

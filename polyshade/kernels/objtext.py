@@ -1,0 +1,183 @@
+"""One pass over the bytes of a plain OBJ file: its v lines' numbers and its f lines' indices.
+
+Plain means what most writers produce (np.savetxt, Blender, MeshLab with default options):
+``v x y z`` with three decimal numbers, ``f a b c ...`` with positive vertex indices alone, any other
+line skipped. polyshade.obj reads every other file (and finds what is wrong with a malformed one)
+with its vectorised numpy code; this kernel only recognises the plain case and gives up on anything
+else, so the two always give the same arrays.
+
+A number is read exactly when its significant digits are at most 15 and its decimal exponent within
++-22 (Clinger's fast path: the digits are an exact float64, so is the power of ten, and one
+multiplication or division rounds once, to the float64 nearest to the decimal, as strtod gives);
+any other number makes the file not plain here.
+"""
+import numpy as np
+
+from .jit import njit
+
+_NEWLINE = 10
+_SPACE = 32
+_TAB = 9
+_HASH = 35
+_DOT = 46
+_MINUS = 45
+_PLUS = 43
+_ZERO = 48
+_NINE = 57
+
+# Exact float64 powers of ten, 10**0 .. 10**22 (10**22 is the largest one a float64 holds exactly).
+_POWERS_OF_TEN = np.array([10.0 ** k for k in range(23)])
+MAX_DIGITS = 15
+MAX_EXPONENT = 22
+# scan_plain_obj's result when `corners` is too short for the file's corners.
+OUT_OF_ROOM = -2
+
+
+@njit(cache=True, _nrt=False)
+def _decimal(chars, i, powers):
+    """(value, position after it, ok) of the decimal number at chars[i] (the fast path above)."""
+    n = chars.shape[0]
+    negative = False
+    if i < n and (chars[i] == _MINUS or chars[i] == _PLUS):
+        negative = chars[i] == _MINUS
+        i += 1
+    mantissa = 0
+    digits = 0          # significant digits in the mantissa
+    exponent = 0        # of ten, applied to the mantissa
+    seen_digit = False
+    while i < n and _ZERO <= chars[i] <= _NINE:
+        seen_digit = True
+        d = int(chars[i]) - _ZERO
+        if mantissa != 0 or d != 0:
+            if digits == MAX_DIGITS:
+                return 0.0, i, False
+            mantissa = mantissa * 10 + d
+            digits += 1
+        i += 1
+    if i < n and chars[i] == _DOT:
+        i += 1
+        while i < n and _ZERO <= chars[i] <= _NINE:
+            seen_digit = True
+            d = int(chars[i]) - _ZERO
+            if mantissa != 0 or d != 0:
+                if digits == MAX_DIGITS:
+                    return 0.0, i, False
+                mantissa = mantissa * 10 + d
+                digits += 1
+            exponent -= 1
+            i += 1
+    if not seen_digit:
+        return 0.0, i, False
+    if i < n and (chars[i] == 101 or chars[i] == 69):  # e, E
+        i += 1
+        exponent_negative = False
+        if i < n and (chars[i] == _MINUS or chars[i] == _PLUS):
+            exponent_negative = chars[i] == _MINUS
+            i += 1
+        written = 0
+        exponent_digits = 0
+        while i < n and _ZERO <= chars[i] <= _NINE:
+            if written < 10000:
+                written = written * 10 + (int(chars[i]) - _ZERO)
+            exponent_digits += 1
+            i += 1
+        if exponent_digits == 0:
+            return 0.0, i, False
+        exponent += -written if exponent_negative else written
+    if not (i >= n or chars[i] == _SPACE or chars[i] == _TAB or chars[i] == _NEWLINE or chars[i] == _HASH):
+        return 0.0, i, False
+    if mantissa == 0:
+        value = 0.0
+    elif exponent > MAX_EXPONENT or exponent < -MAX_EXPONENT:
+        return 0.0, i, False
+    elif exponent >= 0:
+        value = float(mantissa) * powers[exponent]
+    else:
+        value = float(mantissa) / powers[-exponent]
+    return (-value if negative else value), i, True
+
+
+@njit(cache=True, nogil=True)
+def scan_plain_obj(chars, vertices, corners, counts):
+    """Read the plain OBJ text `chars` (uint8, LF line ends: no CR, no backslash continuations).
+
+    Outputs: vertices (n_lines, 3) float64, the v lines in order; corners int32, every f line's
+    indices one after the other, as written (1-based); counts (n_lines,) int32, the corners of each
+    f line. Returns (vertices, faces, corners) read; (OUT_OF_ROOM, -1, -1) when `corners` is too
+    short for them; (-1, -1, -1) when the text is not plain (a vn line, a corner with a slash or a
+    sign, a v line without exactly three numbers, a face of fewer than three corners, a number off
+    the fast path, an index beyond the vertices), which the caller then reads with the general code.
+    """
+    n = chars.shape[0]
+    powers = _POWERS_OF_TEN
+    n_vertices = 0
+    n_faces = 0
+    n_corners = 0
+    largest = 0
+    i = 0
+    while i < n:
+        while i < n and (chars[i] == _SPACE or chars[i] == _TAB):
+            i += 1
+        if i >= n:
+            break
+        c = chars[i]
+        keyword = 0  # 1: v, 2: f, 3: vn (not plain), 0: any other line
+        if c == 118 and i + 1 < n:  # v
+            after = chars[i + 1]
+            if (after == _SPACE or after == _TAB):
+                keyword = 1
+            elif after == 110 and i + 2 < n and (chars[i + 2] == _SPACE or chars[i + 2] == _TAB):  # vn
+                keyword = 3
+        elif c == 102 and i + 1 < n and (chars[i + 1] == _SPACE or chars[i + 1] == _TAB):  # f
+            keyword = 2
+        if keyword == 3:
+            return -1, -1, -1
+        if keyword == 1:
+            i += 2
+            for k in range(3):
+                while i < n and (chars[i] == _SPACE or chars[i] == _TAB):
+                    i += 1
+                value, i, ok = _decimal(chars, i, powers)
+                if not ok:
+                    return -1, -1, -1
+                vertices[n_vertices, k] = value
+            while i < n and (chars[i] == _SPACE or chars[i] == _TAB):
+                i += 1
+            if i < n and chars[i] != _NEWLINE and chars[i] != _HASH:
+                return -1, -1, -1  # a fourth number (w, a colour) or something else
+            n_vertices += 1
+        elif keyword == 2:
+            i += 2
+            m = 0
+            while True:
+                while i < n and (chars[i] == _SPACE or chars[i] == _TAB):
+                    i += 1
+                if i >= n or chars[i] == _NEWLINE or chars[i] == _HASH:
+                    break
+                index = 0
+                index_digits = 0
+                while i < n and _ZERO <= chars[i] <= _NINE:
+                    if index_digits < 10:
+                        index = index * 10 + (int(chars[i]) - _ZERO)
+                    index_digits += 1
+                    i += 1
+                ends = i >= n or chars[i] == _SPACE or chars[i] == _TAB or chars[i] == _NEWLINE or chars[i] == _HASH
+                if index_digits == 0 or index_digits >= 10 or index == 0 or not ends:
+                    return -1, -1, -1  # a slash, a sign, a zero, or a huge or malformed index
+                if n_corners == corners.shape[0]:
+                    return OUT_OF_ROOM, -1, -1
+                corners[n_corners] = index
+                n_corners += 1
+                largest = max(largest, index)
+                m += 1
+            if m < 3:
+                return -1, -1, -1
+            counts[n_faces] = m
+            n_faces += 1
+        # The rest of the line (a comment after the payload, or a line of another kind).
+        while i < n and chars[i] != _NEWLINE:
+            i += 1
+        i += 1
+    if largest > n_vertices:
+        return -1, -1, -1
+    return n_vertices, n_faces, n_corners
