@@ -20,10 +20,10 @@ What is read (``polyshade.mesh`` says why OBJ is not read through trimesh):
   (a position with several normals, a crease, is split as the file intends); corners without a vn
   get NaN normals.
 
-Plain files (``v x y z`` lines of three numbers, ``f`` lines of positive vertex indices alone, no
-``vn`` lines: what np.savetxt, and many exporters without normals, write) are read in one compiled
-pass over the bytes instead (``_read_plain``, kernels/objtext.py), which gives up on anything else
-and leaves it to the code below; both give the same arrays, bit for bit.
+Plain files (``v`` and ``vn`` lines of three numbers, corners ``v``, ``v/vt``, ``v//vn`` or ``v/vt/vn``
+of positive indices: what most exporters write) are read in one compiled pass over the bytes instead
+(``_scan_plain``, kernels/objtext.py), which gives up on anything else and leaves it to the code
+below; both give the same arrays, bit for bit.
 
 How: the file is one uint8 array. Its lines are classified by their first bytes and the payloads
 of each kind gathered with one byte mask into one text per kind (the payloads joined by newlines),
@@ -59,17 +59,19 @@ def read_obj(data: bytes, path: str) -> dict:
     """Parse OBJ bytes into from_arrays keyword arguments (vertices, triangles, file_normals, vertex_colors)."""
     from polyshade.mesh import fan_triangulate, polygon_histogram
 
-    plain = _read_plain(data)
+    plain = _scan_plain(data)
     if plain is not None:
-        return plain
-    kind, texts, line_counts = _geometry_lines(_normalize_line_ends(data))
-    if len(kind) == 0:
-        raise MeshError(f"{path}: no vertices or faces found; is this an OBJ file?")
-    if line_counts[_F] == 0:
-        raise MeshError(f"{path}: the file has no faces (f lines)")
-    positions, colors = _obj_vertices(texts[_V], line_counts[_V], path)
-    normals = _obj_normals(texts[_VN], line_counts[_VN], path)
-    corner_v, corner_vn, counts = _obj_faces(texts[_F], line_counts[_F], path)
+        positions, normals, corner_v, corner_vn, counts = plain
+        colors = kind = None  # (kind: only relative indices need it, and a plain file has none)
+    else:
+        kind, texts, line_counts = _geometry_lines(_normalize_line_ends(data))
+        if len(kind) == 0:
+            raise MeshError(f"{path}: no vertices or faces found; is this an OBJ file?")
+        if line_counts[_F] == 0:
+            raise MeshError(f"{path}: the file has no faces (f lines)")
+        positions, colors = _obj_vertices(texts[_V], line_counts[_V], path)
+        normals = _obj_normals(texts[_VN], line_counts[_VN], path)
+        corner_v, corner_vn, counts = _obj_faces(texts[_F], line_counts[_F], path)
 
     v_index = _resolve_obj_indices(corner_v, kind, counts, None, _V, len(positions), "vertex", path)
     has_vn = None if corner_vn is None else corner_vn != 0
@@ -92,39 +94,42 @@ def read_obj(data: bytes, path: str) -> dict:
                 polygon_sizes=sizes)
 
 
-def _read_plain(data: bytes) -> dict | None:
-    """read_obj's result for a plain file (kernels/objtext.py: three-number v lines, faces of positive
-    vertex indices alone, no vn lines), in one compiled pass over the bytes; None for any other.
+def _scan_plain(data: bytes):
+    """(positions, normals, corner_v, corner_vn | None, counts) of a plain file (kernels/objtext.py:
+    v and vn lines of three numbers, corners v, v/vt, v//vn or v/vt/vn of positive indices), as
+    the general code below reads them, in one compiled pass over the bytes; None for any other file.
 
-    The numpy code below makes about ten passes over the file and its numbers: a 1.3M-face OBJ of
-    55 MB took 0.73 s, 0.2 s of it in np.fromstring.
+    The general code makes about ten passes over the file and its numbers: a 1.3M-face OBJ of
+    55 MB took 0.73 s, 0.2 s of it in np.fromstring; one of 1M faces with vt and vn 2.5 s.
     """
-    from polyshade.mesh import fan_triangulate, polygon_histogram
-
     if b"\r" in data or b"\\" in data:
         return None  # line ends and continuations to normalise first
-    from polyshade.kernels.objtext import OUT_OF_ROOM, scan_plain_obj
+    from polyshade.kernels.objtext import OUT_OF_ROOM, count_lines, scan_plain_obj
     from polyshade.precompile import ensure_compiled
 
     ensure_compiled()  # the first kernel a render of an OBJ file needs: on a cold cache, compile them all
     chars = np.frombuffer(data, dtype=np.uint8)
-    n_lines = data.count(b"\n") + 1
-    # Room for every line being a vertex or a face, and for three corners a line (a triangle mesh
-    # has at most that, a quad mesh too: it has about as many vertices as faces); more, when that
-    # runs out, for a corner every two bytes ("1 ").
+    n_lines = int(count_lines(chars)) + 1
+    # Room for every line being a vertex, a normal or a face, and for three corners a line (a
+    # triangle mesh has at most that, a quad mesh too: it has about as many vertices as faces);
+    # more, when that runs out, for a corner every two bytes ("1 ").
     vertices = np.empty((n_lines, 3))
+    normals = np.empty((n_lines, 3))
     counts = np.empty(n_lines, np.int32)
-    corners = np.empty(3 * n_lines, np.int32)
-    n_vertices, n_faces, n_corners = scan_plain_obj(chars, vertices, corners, counts)
-    if n_vertices == OUT_OF_ROOM:
-        corners = np.empty(len(data) // 2 + 1, np.int32)
-        n_vertices, n_faces, n_corners = scan_plain_obj(chars, vertices, corners, counts)
+    room = 3 * n_lines
+    while True:
+        corners = np.empty(room, np.int32)
+        corner_normals = np.empty(room, np.int32)
+        n_vertices, n_normals, n_faces, n_corners, any_normal = scan_plain_obj(chars, vertices, normals, corners,
+                                                                               corner_normals, counts)
+        if n_vertices != OUT_OF_ROOM or room > len(data) // 2:
+            break
+        room = len(data) // 2 + 1
     if n_vertices <= 0 or n_faces <= 0:
         return None  # not plain, or no vertices or faces (the general code says which)
-    counts = counts[:n_faces]
-    index = corners[:n_corners].astype(np.int64) - 1
-    return dict(vertices=vertices[:n_vertices], triangles=fan_triangulate(index, counts), file_normals=None,
-                vertex_colors=None, polygon_sizes=polygon_histogram(counts))
+    corner_vn = corner_normals[:n_corners].astype(np.int64) if any_normal else None
+    return (vertices[:n_vertices], normals[:n_normals], corners[:n_corners].astype(np.int64), corner_vn,
+            counts[:n_faces].astype(np.int64))
 
 
 def _split_by_normal(v_index, vn_index, n_positions, n_normals) -> tuple[np.ndarray, np.ndarray]:

@@ -248,14 +248,25 @@ any_number = st.one_of(short_number, st.floats(allow_nan=False, allow_infinity=F
 
 @st.composite
 def plain_obj_texts(draw, numbers):
-    """A plain OBJ text (v lines of three numbers, faces of positive indices, other lines skipped)
-    with varied blanks, comments and final line end."""
+    """A plain OBJ text (v and vn lines of three numbers, corners v, v/vt, v//vn or v/vt/vn of
+    positive indices, in one form a file or mixed, other lines skipped) with varied blanks,
+    comments and final line end."""
     blank = st.sampled_from([" "] * 5 + ["\t", "  ", " \t"])
     n_v = draw(st.integers(3, 10))
+    n_vn = draw(st.sampled_from([0, 0, 1, 4]))
     lines = [["v"] + [draw(numbers) for _ in range(3)] for _ in range(n_v)]
+    lines += [["vn"] + [draw(numbers) for _ in range(3)] for _ in range(n_vn)]
+    forms = ["v", "v/vt"] + (["v//vn", "v/vt/vn"] if n_vn else [])
+    file_form = draw(st.sampled_from(forms + ["mixed"]))
+
+    def corner():
+        form = draw(st.sampled_from(forms)) if file_form == "mixed" else file_form
+        v, vt = draw(st.integers(1, n_v)), draw(st.integers(1, 99))
+        vn = draw(st.integers(1, n_vn)) if n_vn else 0
+        return {"v": f"{v}", "v/vt": f"{v}/{vt}", "v//vn": f"{v}//{vn}", "v/vt/vn": f"{v}/{vt}/{vn}"}[form]
+
     for _ in range(draw(st.integers(1, 6))):
-        lines.insert(draw(st.integers(0, len(lines))), ["f"] + [str(draw(st.integers(1, n_v)))
-                                                              for _ in range(draw(st.integers(3, 6)))])
+        lines.insert(draw(st.integers(0, len(lines))), ["f"] + [corner() for _ in range(draw(st.integers(3, 6)))])
     for _ in range(draw(st.integers(0, 3))):
         lines.insert(draw(st.integers(0, len(lines))), draw(other_line))
     text = ""
@@ -267,25 +278,32 @@ def plain_obj_texts(draw, numbers):
 
 def _general(data):
     """read_obj by its numpy code alone."""
-    saved = obj._read_plain
-    obj._read_plain = lambda data: None
+    saved = obj._scan_plain
+    obj._scan_plain = lambda data: None
     try:
         return obj.read_obj(data, "general.obj")
     finally:
-        obj._read_plain = saved
+        obj._scan_plain = saved
+
+
+def _plain(data):
+    """read_obj through the compiled pass, or None when the file is not plain."""
+    return None if obj._scan_plain(data) is None else obj.read_obj(data, "plain.obj")
 
 
 def assert_same_bits(plain, general):
     assert_same_arrays(plain, general)
     # -0.0 and 0.0 are equal numbers: the bits must match too
-    assert np.array_equal(plain["vertices"].view(np.uint64), general["vertices"].view(np.uint64))
+    for key in ("vertices", "file_normals"):
+        if general[key] is not None:
+            assert np.array_equal(plain[key].view(np.uint64), general[key].view(np.uint64)), key
 
 
 @SETTINGS
 @given(text=plain_obj_texts(short_number))
 def test_plain_files_take_the_compiled_pass_and_read_as_the_general_code(text):
     data = text.encode()
-    plain = obj._read_plain(data)
+    plain = _plain(data)
     assert plain is not None
     assert_same_bits(plain, _general(data))
 
@@ -294,14 +312,17 @@ def test_plain_files_take_the_compiled_pass_and_read_as_the_general_code(text):
 @given(text=plain_obj_texts(any_number))
 def test_numbers_off_the_exact_path_leave_the_file_to_the_general_code(text):
     data = text.encode()
-    plain = obj._read_plain(data)
+    plain = _plain(data)
     if plain is not None:
         assert_same_bits(plain, _general(data))
 
 
 @pytest.mark.parametrize("text", [
-    "v 0 0 0\nv 1 0 0\nv 0 1 0\nvn 0 0 1\nf 1 2 3\n",      # normals
-    "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1//1 2//1 3//1\n",      # a corner with a slash
+    "v 0 0 0\nv 1 0 0\nv 0 1 0\nvn 0 0 1 1\nf 1 2 3\n",    # a normal of four numbers
+    "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1//1 2//1 3//1\n",      # a normal that is not there
+    "v 0 0 0\nv 1 0 0\nv 0 1 0\nvn 0 0 1\nf 1/ 2/ 3/\n",  # empty fields
+    "v 0 0 0\nv 1 0 0\nv 0 1 0\nvn 0 0 1\nf 1/1/1/1 2 3\n",  # four fields
+    "v 0 0 0\nv 1 0 0\nv 0 1 0\nvn 0 0 1\nf 1/-1/1 2 3\n",  # a relative texture index
     "v 0 0 0\nv 1 0 0\nv 0 1 0\nf -3 -2 -1\n",           # relative indices
     "v 0 0 0 1\nv 1 0 0 1\nv 0 1 0 1\nf 1 2 3\n",        # w
     "v 0 0 0 1 0 0\nv 1 0 0 0 1 0\nv 0 1 0 0 0 1\nf 1 2 3\n",  # colours
@@ -317,13 +338,13 @@ def test_numbers_off_the_exact_path_leave_the_file_to_the_general_code(text):
     "v 0 0\fnan\nv 1 0 0\nv 0 1 0\nf 1 2 3\n",           # a form feed, nan
 ])
 def test_what_is_not_plain_goes_to_the_general_code(text):
-    assert obj._read_plain(text.encode()) is None
+    assert _plain(text.encode()) is None
 
 
 def test_the_bundled_meshes_are_plain(meshes_dir):
     for path in sorted(meshes_dir.glob("*.obj")):
         data = path.read_bytes()
-        plain = obj._read_plain(data)
+        plain = _plain(data)
         assert plain is not None, path.name
         assert_same_bits(plain, _general(data))
 
@@ -333,6 +354,6 @@ def test_a_face_of_many_corners_gets_the_room_it_needs():
     angles = np.linspace(0, 2 * np.pi, 100, endpoint=False)
     data = ("".join(f"v {np.cos(a):.6f} {np.sin(a):.6f} 0\n" for a in angles)
             + "f " + " ".join(str(i) for i in range(1, 101)) + "\n").encode()
-    plain = obj._read_plain(data)
+    plain = _plain(data)
     assert plain is not None and plain["polygon_sizes"] == {100: 1} and len(plain["triangles"]) == 98
     assert_same_bits(plain, _general(data))
