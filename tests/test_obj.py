@@ -240,7 +240,7 @@ short_number = st.one_of(
     st.floats(-1e12, 1e12).filter(lambda x: x == 0 or abs(x) >= 1e-10).map(lambda x: f"{x:.9g}"),
     st.floats(-1e12, 1e12).filter(lambda x: x == 0 or abs(x) >= 1e-10).map(lambda x: f"{x:.5E}"),
     st.sampled_from(["-0", "-0.0", "+1", ".5", "3.", "1e-3", "2.5E+2", "1e22", "-1e-22", "123456789012345",
-                     "0.000000000000000000001", "000000000000000000001.5"]))
+                     "0.000000000000000000001", "000000000000000000001.5", "1e+0000000000000005"]))
 any_number = st.one_of(short_number, st.floats(allow_nan=False, allow_infinity=False).map(repr),
                        st.sampled_from(["1e23", "1e-23", "1234567890123456", "1e-310", "5e-324",
                                         "1.7976931348623157e308"]))
@@ -356,4 +356,11 @@ def test_a_face_of_many_corners_gets_the_room_it_needs():
             + "f " + " ".join(str(i) for i in range(1, 101)) + "\n").encode()
     plain = _plain(data)
     assert plain is not None and plain["polygon_sizes"] == {100: 1} and len(plain["triangles"]) == 98
+    assert_same_bits(plain, _general(data))
+
+
+def test_indices_with_leading_zeros_read_as_the_general_code():
+    data = b"v 0 0 0\nv 1 0 0\nv 0 1 0\nvn 0 0 1\nf 0001 02/0005 000003//00000000001\n"
+    plain = _plain(data)
+    assert plain is not None
     assert_same_bits(plain, _general(data))

@@ -30,8 +30,26 @@ _NINE = 57
 _POWERS_OF_TEN = np.array([10.0 ** k for k in range(23)])
 MAX_DIGITS = 15
 MAX_EXPONENT = 22
+# An index or exponent this large is not read (an index must fit the int32 corners; an exponent
+# beyond MAX_EXPONENT is off the fast path anyway).
+TOO_LARGE = 10 ** 9
 # scan_plain_obj's result when `corners` is too short for the file's corners.
 OUT_OF_ROOM = -2
+
+
+@njit(cache=True, nogil=True, _nrt=False)
+def _digits(chars, i):
+    """(value, count, position after them) of the decimal digits at chars[i]; the value stops
+    growing once it reaches TOO_LARGE (leading zeros do not count towards that)."""
+    n = chars.shape[0]
+    value = 0
+    count = 0
+    while i < n and _ZERO <= chars[i] <= _NINE:
+        if value < TOO_LARGE:
+            value = value * 10 + (int(chars[i]) - _ZERO)
+        count += 1
+        i += 1
+    return value, count, i
 
 
 @njit(cache=True, _nrt=False)
@@ -46,27 +64,24 @@ def _decimal(chars, i, powers):
     digits = 0          # significant digits in the mantissa
     exponent = 0        # of ten, applied to the mantissa
     seen_digit = False
-    while i < n and _ZERO <= chars[i] <= _NINE:
-        seen_digit = True
-        d = int(chars[i]) - _ZERO
-        if mantissa != 0 or d != 0:
-            if digits == MAX_DIGITS:
-                return 0.0, i, False
-            mantissa = mantissa * 10 + d
-            digits += 1
-        i += 1
-    if i < n and chars[i] == _DOT:
-        i += 1
-        while i < n and _ZERO <= chars[i] <= _NINE:
+    after_point = False
+    while i < n:  # digits, at most one '.' among them
+        c = chars[i]
+        if _ZERO <= c <= _NINE:
             seen_digit = True
-            d = int(chars[i]) - _ZERO
+            d = int(c) - _ZERO
             if mantissa != 0 or d != 0:
                 if digits == MAX_DIGITS:
                     return 0.0, i, False
                 mantissa = mantissa * 10 + d
                 digits += 1
-            exponent -= 1
-            i += 1
+            if after_point:
+                exponent -= 1
+        elif c == _DOT and not after_point:
+            after_point = True
+        else:
+            break
+        i += 1
     if not seen_digit:
         return 0.0, i, False
     if i < n and (chars[i] == 101 or chars[i] == 69):  # e, E
@@ -75,13 +90,7 @@ def _decimal(chars, i, powers):
         if i < n and (chars[i] == _MINUS or chars[i] == _PLUS):
             exponent_negative = chars[i] == _MINUS
             i += 1
-        written = 0
-        exponent_digits = 0
-        while i < n and _ZERO <= chars[i] <= _NINE:
-            if written < 10000:
-                written = written * 10 + (int(chars[i]) - _ZERO)
-            exponent_digits += 1
-            i += 1
+        written, exponent_digits, i = _digits(chars, i)
         if exponent_digits == 0:
             return 0.0, i, False
         exponent += -written if exponent_negative else written
@@ -127,16 +136,9 @@ def _numbers3(chars, i, out, row, powers):
 @njit(cache=True, nogil=True, _nrt=False)
 def _index(chars, i):
     """(the positive integer at chars[i], position after it); 0 when there is none (or it is 0, or
-    has ten digits or more: not plain)."""
-    n = chars.shape[0]
-    value = 0
-    digits = 0
-    while i < n and _ZERO <= chars[i] <= _NINE:
-        if digits < 10:
-            value = value * 10 + (int(chars[i]) - _ZERO)
-        digits += 1
-        i += 1
-    if digits == 0 or digits >= 10:
+    TOO_LARGE or more: not plain)."""
+    value, digits, i = _digits(chars, i)
+    if digits == 0 or value >= TOO_LARGE:
         return 0, i
     return value, i
 
