@@ -1,10 +1,11 @@
 """One pass over the bytes of a plain OBJ file: its v and vn lines' numbers and its f lines' indices.
 
-Plain means what most writers produce (np.savetxt, Blender, MeshLab): ``v x y z`` and ``vn x y z``
-with three decimal numbers, ``f`` corners ``v``, ``v/vt``, ``v//vn`` or ``v/vt/vn`` of positive
-indices, any other line skipped. polyshade.obj reads every other file (and finds what is wrong with a malformed one)
-with its vectorised numpy code; this kernel only recognises the plain case and gives up on anything
-else, so the two always give the same arrays.
+Plain means what many writers produce (np.savetxt, Blender's and MeshLab's exporters; 6 of the 8
+OBJ files of ../shared/meshes): ``v x y z`` and ``vn x y z`` with three decimal numbers, ``f``
+corners ``v``, ``v/vt``, ``v//vn`` or ``v/vt/vn`` of positive indices, any other line skipped.
+polyshade.obj reads every other file (and finds what is wrong with a malformed one) with its
+vectorised numpy code; this kernel only recognises the plain case and gives up on anything else,
+so the two always give the same arrays.
 
 A number is read exactly when its significant digits are at most 15 and its decimal exponent within
 +-22 (Clinger's fast path: the digits are an exact float64, so is the power of ten, and one
@@ -27,7 +28,7 @@ _ZERO = 48
 _NINE = 57
 
 # Exact float64 powers of ten, 10**0 .. 10**22 (10**22 is the largest one a float64 holds exactly).
-_POWERS_OF_TEN = np.array([10.0 ** k for k in range(23)])
+_POWERS_OF_TEN = np.array([float(10 ** k) for k in range(23)])
 MAX_DIGITS = 15
 MAX_EXPONENT = 22
 # An index or exponent this large is not read (an index must fit the int32 corners; an exponent
