@@ -2,8 +2,9 @@
 
 What is read (``polyshade.mesh`` says why OBJ is not read through trimesh):
 
-- Line ends are LF, CRLF or a lone CR. A backslash right before a line end joins the next line
-  to this one (the backslash and the line end become one blank).
+- A UTF-8 byte-order mark at the start is skipped. Line ends are LF, CRLF or a lone CR. A
+  backslash right before a line end joins the next line to this one (the backslash and the line
+  end become one blank).
 - Geometry lines are ``v``, ``vn`` and ``f``: the keyword, possibly after spaces or tabs, then at
   least one space or tab (``v\\t1 2 3`` is a vertex). Their payload ends at the line end or at a
   ``#``. Every other line (``vt``, ``o``, ``g``, ``s``, ``usemtl``, ``mtllib``, comments, unknown
@@ -53,12 +54,16 @@ _RUNS_OF_BLANKS = re.compile(rb"[ \t\f\v]+")
 _BLANKS_AROUND_NEWLINE = re.compile(rb" ?\n ?")
 _NOT_BLANK = re.compile(rb"[^ \t]")
 _BLANK_STEPS = 8
+# The UTF-8 byte-order mark some Windows editors write at the start of a text file.
+_UTF8_BOM = b"\xef\xbb\xbf"
 
 
 def read_obj(data: bytes, path: str) -> dict:
     """Parse OBJ bytes into from_arrays keyword arguments (vertices, triangles, file_normals, vertex_colors)."""
     from polyshade.mesh import fan_triangulate, polygon_histogram
 
+    if data.startswith(_UTF8_BOM):
+        data = data[len(_UTF8_BOM):]  # (before the first keyword, it would hide that line)
     plain = _scan_plain(data)
     if plain is not None:
         positions, normals, corner_v, corner_vn, counts = plain

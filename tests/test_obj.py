@@ -364,3 +364,12 @@ def test_indices_with_leading_zeros_read_as_the_general_code():
     plain = _plain(data)
     assert plain is not None
     assert_same_bits(plain, _general(data))
+
+
+@pytest.mark.parametrize("text", [b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n",  # the compiled pass
+                                  b"v 0 0 0\r\nv 1 0 0\r\nv 0 1 0\r\nf 1 2 3\r\n"])  # the numpy code
+def test_a_byte_order_mark_does_not_hide_the_first_line(text):
+    # Windows editors may start a UTF-8 file with EF BB BF; the first line is still a vertex.
+    with_mark = read_obj(b"\xef\xbb\xbf" + text, "bom.obj")
+    assert_same_arrays(with_mark, read_obj(text, "plain.obj"))
+    assert len(with_mark["vertices"]) == 3
