@@ -105,7 +105,7 @@ def _scan_plain(data: bytes):
     the general code below reads them, in one compiled pass over the bytes; None for any other file.
 
     The general code makes about ten passes over the file and its numbers: a 1.3M-face OBJ of
-    55 MB took 0.73 s, 0.2 s of it in np.fromstring; one of 1M faces with vt and vn 2.5 s.
+    55 MB took 0.73 s, 0.2 s of it in np.fromstring; one of the same with vt and vn 2.4 s.
     """
     if b"\r" in data or b"\\" in data:
         return None  # line ends and continuations to normalise first
