@@ -254,7 +254,7 @@ def number_by_first_use(corner_vertex, new_id, order, first_corner, corner_new):
 @njit(cache=True, nogil=True)
 def gather_rows(source, rows, out):
     """out[i] = source[rows[i]] for (n, 3) float64 rows: what numpy's fancy indexing does, without its
-    per-row overhead (1.3M-face mesh: two gathers of 655k rows took 30 ms)."""
+    per-row overhead (655k rows of a 1.3M-face mesh: 1.9 ms here, 9.3 ms with numpy, warm)."""
     for i in range(rows.shape[0]):
         r = rows[i]
         out[i, 0] = source[r, 0]

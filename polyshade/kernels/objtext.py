@@ -110,7 +110,7 @@ def _decimal(chars, i, powers):
 
 @njit(cache=True, nogil=True)
 def count_lines(chars):
-    """The number of LF bytes in chars (uint8): for a 125 MB file 38 ms, where bytes.count took 73."""
+    """The number of LF bytes in chars (uint8): for a 143 MB file 38 ms, where bytes.count took 73."""
     lines = 0
     for i in range(chars.shape[0]):
         lines += chars[i] == _NEWLINE
