@@ -55,9 +55,13 @@ def guard_factors(width, height):
 
 
 def project_vertices(positions, view_projection, width, height, gx, gy, clip, screen, fixed, outcode):
-    """project_vertices_part() for every vertex, a range of vertices per current thread (polyshade.workers)."""
-    run_parts(project_vertices_part, parts_for(positions.shape[0], MIN_VERTICES_PER_PART), positions, view_projection,
-              width, height, gx, gy, clip, screen, fixed, outcode)
+    """project_vertices_part() for every vertex, a range of vertices per current thread (polyshade.workers).
+
+    positions (k, 3), clip (k, 4), screen (k, 4), fixed (k, 2): C-contiguous; the kernel gets them
+    flat (views of the same memory, see project_vertices_part)."""
+    run_parts(project_vertices_part, parts_for(positions.shape[0], MIN_VERTICES_PER_PART), positions.reshape(-1),
+              view_projection, width, height, gx, gy, clip.reshape(-1), screen.reshape(-1), fixed.reshape(-1),
+              outcode)
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -67,32 +71,43 @@ def project_vertices_part(part, n_parts, positions, view_projection, width, heig
 
     This call does vertices [part * k // n_parts, (part + 1) * k // n_parts).
 
-    positions: (k, 3) float64 world space; view_projection: (4, 4) world-to-clip. Outputs: clip
-    (k, 4) clip-space positions; screen (k, 4) [x_screen, y_screen (pixels, row 0 at the top),
-    z_ndc, 1 / w]; fixed (k, 2) int64 the screen position snapped to the sub-pixel grid; outcode
-    (k,) uint8. Vertices in front of the near plane or outside the guard band get screen = 0 and
-    fixed = 0 (never used: their triangles go to the clipper).
+    positions: (3k,) float64 world space, vertex v at [3v, 3v + 3); view_projection: (4, 4)
+    world-to-clip. Outputs, flat like positions: clip (4k,) clip-space positions; screen (4k,)
+    [x_screen, y_screen (pixels, row 0 at the top), z_ndc, 1 / w]; fixed (2k,) int64 the screen
+    position snapped to the sub-pixel grid; outcode (k,) uint8. Vertices in front of the near plane
+    or outside the guard band get screen = 0 and fixed = 0 (never used: their triangles go to the
+    clipper).
+
+    Flat arrays, the matrix in scalars and no branch on the outcode: LLVM then knows each vertex's
+    values lie a constant stride apart (a (k, 4) array's row length is a run-time value to it) and
+    that no store changes the matrix, and it vectorises the loop, every vertex's 1 / w computed
+    and then discarded where the outcode says so. ico8's 655,362 vertices, one thread: 7.1-7.4
+    against 3.9-4.3 ms with (k, 4) arrays and a branch, the same bits.
     """
-    m = view_projection
-    k = positions.shape[0]
+    k = outcode.shape[0]
     # This part's vertices as views indexed from 0: LLVM then knows no index is negative and drops
     # the negative-index fix-up of every load and store.
     first = part * k // n_parts
     end = (part + 1) * k // n_parts
-    positions, clip, screen, fixed, outcode = (positions[first:end], clip[first:end], screen[first:end],
-                                               fixed[first:end], outcode[first:end])
-    for v in range(positions.shape[0]):
-        px = positions[v, 0]
-        py = positions[v, 1]
-        pz = positions[v, 2]
-        x = m[0, 0] * px + m[0, 1] * py + m[0, 2] * pz + m[0, 3]
-        y = m[1, 0] * px + m[1, 1] * py + m[1, 2] * pz + m[1, 3]
-        z = m[2, 0] * px + m[2, 1] * py + m[2, 2] * pz + m[2, 3]
-        w = m[3, 0] * px + m[3, 1] * py + m[3, 2] * pz + m[3, 3]
-        clip[v, 0] = x
-        clip[v, 1] = y
-        clip[v, 2] = z
-        clip[v, 3] = w
+    positions, clip, screen = positions[3 * first:3 * end], clip[4 * first:4 * end], screen[4 * first:4 * end]
+    fixed, outcode = fixed[2 * first:2 * end], outcode[first:end]
+    m = view_projection
+    m00, m01, m02, m03 = m[0, 0], m[0, 1], m[0, 2], m[0, 3]
+    m10, m11, m12, m13 = m[1, 0], m[1, 1], m[1, 2], m[1, 3]
+    m20, m21, m22, m23 = m[2, 0], m[2, 1], m[2, 2], m[2, 3]
+    m30, m31, m32, m33 = m[3, 0], m[3, 1], m[3, 2], m[3, 3]
+    for v in range(outcode.shape[0]):
+        px = positions[3 * v]
+        py = positions[3 * v + 1]
+        pz = positions[3 * v + 2]
+        x = m00 * px + m01 * py + m02 * pz + m03
+        y = m10 * px + m11 * py + m12 * pz + m13
+        z = m20 * px + m21 * py + m22 * pz + m23
+        w = m30 * px + m31 * py + m32 * pz + m33
+        clip[4 * v] = x
+        clip[4 * v + 1] = y
+        clip[4 * v + 2] = z
+        clip[4 * v + 3] = w
         code = 0
         if z < -w or not w > 0.0:
             code |= OUT_NEAR
@@ -108,23 +123,18 @@ def project_vertices_part(part, n_parts, positions, view_projection, width, heig
             code |= OUT_TOP
         if x < -gx * w or x > gx * w or y < -gy * w or y > gy * w:
             code |= OUT_GUARD
+        inv_w = 1.0 / w
+        sx = (x * inv_w + 1.0) * 0.5 * width
+        sy = (1.0 - y * inv_w) * 0.5 * height
+        sz = z * inv_w
         if code & (OUT_NEAR | OUT_GUARD):
-            screen[v, 0] = 0.0
-            screen[v, 1] = 0.0
-            screen[v, 2] = 0.0
-            screen[v, 3] = 0.0
-            fixed[v, 0] = 0
-            fixed[v, 1] = 0
-        else:
-            inv_w = 1.0 / w
-            sx = (x * inv_w + 1.0) * 0.5 * width
-            sy = (1.0 - y * inv_w) * 0.5 * height
-            screen[v, 0] = sx
-            screen[v, 1] = sy
-            screen[v, 2] = z * inv_w
-            screen[v, 3] = inv_w
-            fixed[v, 0] = snap(sx)
-            fixed[v, 1] = snap(sy)
+            sx = sy = sz = inv_w = 0.0
+        screen[4 * v] = sx
+        screen[4 * v + 1] = sy
+        screen[4 * v + 2] = sz
+        screen[4 * v + 3] = inv_w
+        fixed[2 * v] = snap(sx)
+        fixed[2 * v + 1] = snap(sy)
         outcode[v] = code
 
 
