@@ -289,14 +289,19 @@ def _render(mesh, scene, aovs, quantized, keep_depth):
     fixed = scratch.take("fixed", (n_vertices, 2), np.int64)
     outcode = scratch.take("outcode", n_vertices, np.uint8)
     gx, gy = clip_kernels.guard_factors(width, height)
-    clip_kernels.project_vertices(positions, vp, width, height, gx, gy, clip, screen, fixed, outcode)
+    outcodes = clip_kernels.project_vertices(positions, vp, width, height, gx, gy, clip, screen, fixed, outcode)
     timer.lap("transform")
 
     # 3. triangle stage: cull, clip, draw list.
     n_faces = triangles.shape[0]
-    status = scratch.take("status", n_faces, np.int8)
-    facing = scratch.take("facing", n_faces, np.int8)
-    face_rows = scratch.take("face_rows", (n_faces, 2), np.int32)
+    # A frame in which no face needs clipping (no vertex in front of the near plane or outside the
+    # guard band, the usual case) gets its draw list from classify_triangles directly; else
+    # classify_triangles sorts the faces by status, the clipper cuts those it must and
+    # build_draw_list writes the list with their pieces in place.
+    emit = not outcodes & (clip_kernels.OUT_NEAR | clip_kernels.OUT_GUARD)
+    status = scratch.take("status", 0 if emit else n_faces, np.int8)
+    facing = scratch.take("facing", 0 if emit else n_faces, np.int8)
+    face_rows = scratch.take("face_rows", (0 if emit else n_faces, 2), np.int32)
     # A fixed number of chunks (enough to balance two to eight threads), so that the overdraw
     # estimate and the visibility-pass decision do not depend on the thread count.
     n_chunks = max(1, min(CLASSIFY_CHUNKS, n_faces))
@@ -305,39 +310,49 @@ def _render(mesh, scene, aovs, quantized, keep_depth):
     # Raster work by rows, to split the rows between threads (one thread: not needed).
     chunk_row_work = np.empty((n_chunks, clip_kernels.ROW_BINS if workers.current_threads() > 1 else 0))
     bin_shift = clip_kernels.row_bin_shift(height)
-    clip_kernels.classify_triangles(clip, screen, fixed, outcode, triangles, cull_back, width, height, n_chunks,
-                                    status, facing, face_rows, chunk_counts, chunk_extent, float(RASTER_SETUP_PIXELS),
-                                    bin_shift, chunk_row_work)
+    # Gouraud lights only the vertices that drawn faces use (half of a closed mesh's, once back faces
+    # are culled).
+    used_vertices = scratch.take("used_vertices", n_vertices, np.uint8) if mode == "gouraud" else EVERY_POINT
+    draw_list = None
+    if emit:
+        draw_list = (scratch.take("draw_tris", (n_faces, 3), np.int32), scratch.take("draw_face", n_faces, np.int32),
+                     scratch.take("draw_facing", n_faces, np.int8), scratch.take("draw_rows", (n_faces, 2), np.int32))
+        if used_vertices.shape[0]:
+            used_vertices.fill(0)
+    emitted = clip_kernels.classify_triangles(
+        clip, screen, fixed, outcode, triangles, cull_back, width, height, n_chunks, status, facing, face_rows,
+        chunk_counts, chunk_extent, float(RASTER_SETUP_PIXELS), bin_shift, chunk_row_work, draw_list, used_vertices)
     n_status = chunk_counts[:, :clip_kernels.N_STATUS].sum(axis=0)
     n_clip = int(n_status[clip_kernels.ST_CLIP])
-    clipped = np.flatnonzero(status == clip_kernels.ST_CLIP).astype(np.int64) if n_clip else _NO_FACES
     n_extra_max = clip_kernels.MAX_POLY * n_clip
     extra_screen = scratch.take("extra_screen", (n_extra_max, 4))
     extra_fixed = scratch.take("extra_fixed", (n_extra_max, 2), np.int64)
     extra_weights = scratch.take("extra_weights", (n_extra_max, 3))
     extra_source = scratch.take("extra_source", n_extra_max, np.int64)
-    piece_count = scratch.take("piece_count", n_clip, np.int64)  # clip_triangles writes every entry
-    pieces = scratch.take("pieces", ((clip_kernels.MAX_POLY - 2) * n_clip, 3), np.int64)
     n_extra, n_pieces = 0, 0
-    if n_clip:
-        n_extra, n_pieces = clip_kernels.clip_triangles(
-            clip, triangles, clipped, scene.perspective_correct, width, height, gx, gy,
-            extra_screen, extra_fixed, extra_weights, extra_source, piece_count, pieces)
+    if emit:
+        n_draw, n_back_drawn = emitted
+        draw_tris, draw_face, draw_facing, draw_rows = (array[:n_draw] for array in draw_list)
+    else:
+        clipped = np.flatnonzero(status == clip_kernels.ST_CLIP).astype(np.int64) if n_clip else _NO_FACES
+        piece_count = scratch.take("piece_count", n_clip, np.int64)  # clip_triangles writes every entry
+        pieces = scratch.take("pieces", ((clip_kernels.MAX_POLY - 2) * n_clip, 3), np.int64)
+        if n_clip:
+            n_extra, n_pieces = clip_kernels.clip_triangles(
+                clip, triangles, clipped, scene.perspective_correct, width, height, gx, gy,
+                extra_screen, extra_fixed, extra_weights, extra_source, piece_count, pieces)
+        n_draw = int(n_status[clip_kernels.ST_DRAW]) + n_pieces
+        draw_tris = scratch.take("draw_tris", (n_draw, 3), np.int32)
+        draw_face = scratch.take("draw_face", n_draw, np.int32)
+        draw_facing = scratch.take("draw_facing", n_draw, np.int8)
+        draw_rows = scratch.take("draw_rows", (n_draw, 2), np.int32)
+        n_back_drawn = clip_kernels.build_draw_list(triangles, fixed, status, facing, face_rows, height, piece_count,
+                                                    pieces, n_vertices, chunk_counts, draw_tris, draw_face,
+                                                    draw_facing, draw_rows, used_vertices)
     extra_screen = extra_screen[:n_extra]
     extra_fixed = extra_fixed[:n_extra]
     extra_weights = extra_weights[:n_extra]
     extra_source = extra_source[:n_extra]
-    n_draw = int(n_status[clip_kernels.ST_DRAW]) + n_pieces
-    draw_tris = scratch.take("draw_tris", (n_draw, 3), np.int32)
-    draw_face = scratch.take("draw_face", n_draw, np.int32)
-    draw_facing = scratch.take("draw_facing", n_draw, np.int8)
-    draw_rows = scratch.take("draw_rows", (n_draw, 2), np.int32)
-    # Gouraud lights only the vertices that drawn faces use (half of a closed mesh's, once back faces
-    # are culled).
-    used_vertices = scratch.take("used_vertices", n_vertices, np.uint8) if mode == "gouraud" else EVERY_POINT
-    n_back_drawn = clip_kernels.build_draw_list(triangles, fixed, status, facing, face_rows, height, piece_count,
-                                                pieces, n_vertices, chunk_counts, draw_tris, draw_face, draw_facing,
-                                                draw_rows, used_vertices)
     timer.lap("clip_cull")
 
     # Per-vertex channels the mode interpolates (layout: see _ChannelLayout).

@@ -8,9 +8,9 @@ starts one more Python process that compiles part of them into the cache while t
 compiles the rest; the render then loads the other process's kernels from the cache.
 
 What is compiled is PLAN: every kernel the pipeline calls from Python in a frame of each mode that
-does not clip (a clipping frame compiles its clipper when it first clips, as before), each with the
-one signature the pipeline gives it (pipeline.py passes every kernel its arrays the same way, so
-each kernel compiles once). tests/test_precompile.py renders every mode in a fresh process and
+does not clip (a clipping frame compiles its clipper and build_draw_list when it first clips),
+each with the one signature the pipeline gives it (pipeline.py passes every kernel its arrays the
+same way, so each kernel compiles once). tests/test_precompile.py renders every mode in a fresh process and
 checks that PLAN is exactly what the renders compile; when a kernel's arguments change, it fails
 and prints the line to put here. A signature that has drifted costs time, never correctness: the
 dispatcher then compiles the signature the frame needs, as it always did.
@@ -42,13 +42,11 @@ PLAN = (
     ("topology.closed_surface", "i32[2] i64[1] i64[1] i64[1] i32[1] i32[1] i64[1]", 0.3),
     ("objtext.count_lines", "u8[1]ro", 0.1),
     ("objtext.scan_plain_obj", "u8[1]ro f64[2] f64[2] i32[1] i32[1] i32[1]", 1.0),
-    ("clip.project_vertices_part", "i64 i64 f64[1]ro f64[2] i64 i64 f64 f64 f64[1] f64[1] i64[1] u8[1]", 0.45),
+    ("clip.project_vertices_part", "i64 i64 f64[1]ro f64[2] i64 i64 f64 f64 f64[1] f64[1] i64[1] u8[1] u8[1]", 0.45),
     ("clip.classify_triangles_part",
-     "i64 i64 f64[2] f64[2] i64[2] u8[1] i32[2]ro bool i64 i64 i64 i8[1] i8[1] i32[2] i64[2] f64[2] f64 i64 f64[2]",
+     "i64 i64 f64[2] f64[2] i64[2] u8[1] i32[2]ro bool i64 i64 i64 i8[1] i8[1] i32[2] i64[2] f64[2] f64 i64 f64[2] "
+     "bool i32[2] i32[1] i8[1] i32[2] u8[1]",
      1.3),
-    ("clip.build_draw_list_part",
-     "i64 i64 i64 i64[1] i64[1] i64[1] i32[2]ro i64[2] i8[1] i8[1] i32[2] i64 i64[1] i64[2] i64 i32[2] i32[1] i8[1] "
-     "i32[2] u8[1] i64[1]", 0.55),
     ("edgewalk.raster_rows",
      "i64 i64 i32[1] i64 i64 f64[2] i64[2] f64[2] i64[2] f64[2]ro f64[2]ro f64[2] f64[2] i32[2] i8[1] i32[2] "
      "bool bool f64[2] i32[2] f64[3] i64 bool f64[1] u8[2] f64[2] f64[1]", 3.7),

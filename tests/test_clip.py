@@ -225,6 +225,73 @@ def test_the_draw_list_is_the_serial_file_order_list_for_any_split(seed, n_faces
     assert n_back == int(sum(facing[f] < 0 for f in expected_face))
 
 
+@settings(deadline=None, max_examples=60)
+@given(seed=st.integers(0, 2 ** 32 - 1), n_faces=st.integers(1, 120), n_chunks=st.integers(1, 5),
+       threads=st.sampled_from([1, 2, 3]), cull_back=st.booleans())
+def test_classify_emits_the_draw_list_that_build_draw_list_writes(seed, n_faces, n_chunks, threads, cull_back):
+    """In a frame that clips nothing, classify_triangles writes the draw list itself: it must be
+    build_draw_list's list (entries, used vertices, back-face count) for any split into chunks and
+    parts, with the same per-chunk counts, extents and row work."""
+    from polyshade import workers
+    from polyshade.kernels import clip as ck
+
+    rng = np.random.default_rng(seed)
+    width, height, k = 64, 48, 40
+    # Vertices between the near and far planes, some beyond the image's sides (faces outside the
+    # view, partly outside, or covering no pixel centre), none in front of the near plane.
+    vertices = np.column_stack([rng.uniform(-1.6, 1.6, k), rng.uniform(-1.2, 1.2, k), rng.uniform(-4.0, -1.0, k)])
+    if seed % 4 == 0:  # some tiny faces: edge-on or no pixel
+        vertices[k // 2:] = vertices[:k - k // 2] + rng.normal(0.0, 0.003, (k - k // 2, 3))
+    triangles = rng.integers(0, k, (n_faces, 3)).astype(np.int32)
+    scene = load_scene({"mode": "none", "width": width, "height": height,
+                        "camera": {"eye": [0, 0, 0], "target": [0, 0, -1], "near": 0.5, "far": 100.0}})
+    camera = resolve_camera(scene.camera, vertices.min(axis=0), vertices.max(axis=0))
+    vp = view_projection(camera, width, height)
+    gx, gy = ck.guard_factors(width, height)
+    clip, screen = np.empty((k, 4)), np.empty((k, 4))
+    fixed, outcode = np.empty((k, 2), np.int64), np.empty(k, np.uint8)
+    codes = ck.project_vertices(np.ascontiguousarray(vertices), vp, width, height, gx, gy, clip, screen, fixed,
+                                outcode)
+    assert codes == int(np.bitwise_or.reduce(outcode)) and not codes & (ck.OUT_NEAR | ck.OUT_GUARD)
+    shift = ck.row_bin_shift(height)
+
+    def classify(draw_list, used):
+        status, facing = np.full(n_faces, 9, np.int8), np.full(n_faces, 9, np.int8)
+        face_rows = np.full((n_faces, 2), -9, np.int32)
+        counts = np.full((n_chunks, ck.COUNT_STRIDE), -9, np.int64)
+        extent, row_work = np.full((n_chunks, ck.COUNT_STRIDE), np.nan), np.full((n_chunks, ck.ROW_BINS), np.nan)
+        result = ck.classify_triangles(clip, screen, fixed, outcode, triangles, cull_back, width, height, n_chunks,
+                                       status, facing, face_rows, counts, extent, 20.0, shift, row_work, draw_list,
+                                       used)
+        return result, status, facing, face_rows, counts, extent, row_work
+
+    _, status, facing, face_rows, counts, extent, row_work = classify(None, None)
+    assert not (status == ck.ST_CLIP).any()
+    n_draw = int(counts[:, ck.ST_DRAW].sum())
+    expected = (np.empty((n_draw, 3), np.int32), np.empty(n_draw, np.int32), np.empty(n_draw, np.int8),
+                np.empty((n_draw, 2), np.int32))
+    expected_used = np.full(k, 9, np.uint8)
+    expected_back = ck.build_draw_list(triangles, fixed, status, facing, face_rows, height, np.zeros(0, np.int64),
+                                       np.zeros((0, 3), np.int64), k, counts, *expected, expected_used)
+    draw_list = (np.full((n_faces, 3), -7, np.int32), np.full(n_faces, -7, np.int32), np.zeros(n_faces, np.int8),
+                 np.full((n_faces, 2), -7, np.int32))
+    used = np.zeros(k, np.uint8)
+    min_faces, ck.MIN_FACES_PER_PART = ck.MIN_FACES_PER_PART, 1  # a part for every chunk
+    try:
+        with workers.threads(threads):
+            emitted, *outputs = classify(draw_list, used)
+    finally:
+        ck.MIN_FACES_PER_PART = min_faces
+    assert emitted == (n_draw, expected_back)
+    for got, want in zip(draw_list, expected):
+        assert np.array_equal(got[:n_draw], want)
+    assert np.array_equal(used, expected_used)
+    # The per-chunk outputs are the same; status, facing and face_rows are left as they were.
+    for got, want in zip(outputs[3:], (counts, extent, row_work)):
+        assert np.array_equal(got, want, equal_nan=True)
+    assert (outputs[0] == 9).all() and (outputs[1] == 9).all() and (outputs[2] == -9).all()
+
+
 @pytest.mark.parametrize("height", [1080, 37, 150])
 def test_classify_row_work_is_each_drawn_face_in_its_rows(height):
     """chunk_row_work holds each drawn face's area plus the set-up weight, spread over the row

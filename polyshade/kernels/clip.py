@@ -58,15 +58,18 @@ def project_vertices(positions, view_projection, width, height, gx, gy, clip, sc
     """project_vertices_part() for every vertex, a range of vertices per current thread (polyshade.workers).
 
     positions (k, 3), clip (k, 4), screen (k, 4), fixed (k, 2): C-contiguous; the kernel gets them
-    flat (views of the same memory, see project_vertices_part)."""
-    run_parts(project_vertices_part, parts_for(positions.shape[0], MIN_VERTICES_PER_PART), positions.reshape(-1),
-              view_projection, width, height, gx, gy, clip.reshape(-1), screen.reshape(-1), fixed.reshape(-1),
-              outcode)
+    flat (views of the same memory, see project_vertices_part). Returns the union (bitwise or) of
+    the outcodes: without OUT_NEAR or OUT_GUARD in it, no face of the frame needs clipping."""
+    n_parts = parts_for(positions.shape[0], MIN_VERTICES_PER_PART)
+    unions = np.zeros(n_parts, np.uint8)  # written once a part, at its end
+    run_parts(project_vertices_part, n_parts, positions.reshape(-1), view_projection, width, height, gx, gy,
+              clip.reshape(-1), screen.reshape(-1), fixed.reshape(-1), outcode, unions)
+    return int(np.bitwise_or.reduce(unions))
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def project_vertices_part(part, n_parts, positions, view_projection, width, height, gx, gy, clip, screen, fixed,
-                          outcode):
+                          outcode, unions):
     """Transform to clip space, divide by w, apply the viewport and snap, in one pass.
 
     This call does vertices [part * k // n_parts, (part + 1) * k // n_parts).
@@ -74,9 +77,9 @@ def project_vertices_part(part, n_parts, positions, view_projection, width, heig
     positions: (3k,) float64 world space, vertex v at [3v, 3v + 3); view_projection: (4, 4)
     world-to-clip. Outputs, flat like positions: clip (4k,) clip-space positions; screen (4k,)
     [x_screen, y_screen (pixels, row 0 at the top), z_ndc, 1 / w]; fixed (2k,) int64 the screen
-    position snapped to the sub-pixel grid; outcode (k,) uint8. Vertices in front of the near plane
-    or outside the guard band get screen = 0 and fixed = 0 (never used: their triangles go to the
-    clipper).
+    position snapped to the sub-pixel grid; outcode (k,) uint8; unions[part] the union of this part's
+    outcodes. Vertices in front of the near plane or outside the guard band get screen = 0
+    and fixed = 0 (never used: their triangles go to the clipper).
 
     Flat arrays, the matrix in scalars and no branch on the outcode: LLVM then knows each vertex's
     values lie a constant stride apart (a (k, 4) array's row length is a run-time value to it) and
@@ -96,6 +99,7 @@ def project_vertices_part(part, n_parts, positions, view_projection, width, heig
     m10, m11, m12, m13 = m[1, 0], m[1, 1], m[1, 2], m[1, 3]
     m20, m21, m22, m23 = m[2, 0], m[2, 1], m[2, 2], m[2, 3]
     m30, m31, m32, m33 = m[3, 0], m[3, 1], m[3, 2], m[3, 3]
+    union = 0
     for v in range(outcode.shape[0]):
         px = positions[3 * v]
         py = positions[3 * v + 1]
@@ -136,6 +140,8 @@ def project_vertices_part(part, n_parts, positions, view_projection, width, heig
         fixed[2 * v] = snap(sx)
         fixed[2 * v + 1] = snap(sy)
         outcode[v] = code
+        union |= code
+    unions[part] = union
 
 
 @njit(cache=True)
@@ -154,6 +160,8 @@ def facing_det(clip, a, b, c):
 # Rows of classify_triangles' per-chunk outputs: 8 values (one cache line) per chunk, so that chunks
 # done by different threads never share a line.
 COUNT_STRIDE = 8
+# Its column of chunk_counts after the ST_* counts: how many of the chunk's ST_DRAW faces are back faces.
+COUNT_DRAWN_BACK = N_STATUS
 # Columns of its per-chunk extent of the faces to draw (in pixels).
 EXTENT_AREA = 0       # summed screen area
 EXTENT_COL0 = 1       # bounding box of the pixel centres they may cover: columns [col0, col1)
@@ -174,18 +182,60 @@ def row_bin_shift(height):
 
 
 def classify_triangles(clip, screen, fixed, outcode, triangles, cull_back, width, height, n_chunks, status, facing,
-                       face_rows, chunk_counts, chunk_extent, setup_pixels, bin_shift, chunk_row_work):
-    """classify_triangles_part() for every chunk, spread over the current threads (polyshade.workers)."""
+                       face_rows, chunk_counts, chunk_extent, setup_pixels, bin_shift, chunk_row_work, draw_list=None,
+                       used_vertices=None):
+    """classify_triangles_part() for every chunk, spread over the current threads (polyshade.workers).
+
+    draw_list: None, or (draw_tris (m, 3) int32, draw_face (m,) int32, draw_facing (m,) int8,
+    draw_rows (m, 2) int32) for a frame in which no face needs clipping (no vertex outcode has
+    OUT_NEAR or OUT_GUARD: project_vertices says so): the drawn faces are then written to the draw
+    list here, as build_draw_list would write them, instead of to status, facing and face_rows
+    (left as they were), and the call returns (n_draw, n_back): the list is draw_*[:n_draw], n_back
+    of its faces back-facing. used_vertices: with draw_list, None or (k,) uint8, already zeroed,
+    set to 1 for every vertex a drawn face uses (build_draw_list's). Without draw_list, returns None.
+    """
     n_parts = min(n_chunks, parts_for(triangles.shape[0], MIN_FACES_PER_PART))
+    emit = draw_list is not None
+    draw_tris, draw_face, draw_facing, draw_rows = draw_list if emit else _NO_DRAW_LIST
+    used_vertices = _NO_VERTICES if used_vertices is None else used_vertices
     run_parts(classify_triangles_part, n_parts, clip, screen, fixed, outcode, triangles, cull_back, width, height,
               n_chunks, status, facing, face_rows, chunk_counts, chunk_extent, setup_pixels, bin_shift,
-              chunk_row_work)
+              chunk_row_work, emit, draw_tris, draw_face, draw_facing, draw_rows, used_vertices)
+    if not emit:
+        return None
+    # Part p wrote its faces from its first face on (part_draw_start); the parts after the first
+    # move theirs down to follow the earlier parts' (a copy of the later parts' lists, far less
+    # than build_draw_list's pass over every face).
+    m = triangles.shape[0]
+    drawn = chunk_counts[:, ST_DRAW]
+    n_draw = 0
+    for p in range(n_parts):
+        chunks = slice(p * n_chunks // n_parts, (p + 1) * n_chunks // n_parts)
+        start = part_draw_start(p, n_parts, n_chunks, m)
+        count = int(drawn[chunks].sum())
+        if start != n_draw and count:
+            for array in (draw_tris, draw_face, draw_facing, draw_rows):
+                array[n_draw:n_draw + count] = array[start:start + count]  # numpy copies overlapping ranges safely
+        n_draw += count
+    return n_draw, int(chunk_counts[:, COUNT_DRAWN_BACK].sum())
+
+
+def part_draw_start(part, n_parts, n_chunks, m):
+    """Where classify_triangles_part's part `part` writes its drawn faces in a draw list it emits:
+    at its first chunk's first face (no part writes more entries than it has faces)."""
+    return (part * n_chunks // n_parts) * m // n_chunks
+
+
+# Placeholders for classify_triangles' draw-list arguments when it does not emit the list.
+_NO_DRAW_LIST = (np.zeros((0, 3), np.int32), np.zeros(0, np.int32), np.zeros(0, np.int8), np.zeros((0, 2), np.int32))
+_NO_VERTICES = np.zeros(0, np.uint8)
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def classify_triangles_part(part, n_parts, clip, screen, fixed, outcode, triangles, cull_back, width, height,
                             n_chunks, status, facing, face_rows, chunk_counts, chunk_extent, setup_pixels,
-                            bin_shift, chunk_row_work):
+                            bin_shift, chunk_row_work, emit, draw_tris, draw_face, draw_facing, draw_rows,
+                            used_vertices):
     """Decide per triangle: outside, back-face culled, edge-on, no pixel, drawn, or clipped.
 
     This call does chunks [part * n_chunks // n_parts, (part + 1) * n_chunks // n_parts);
@@ -196,7 +246,8 @@ def classify_triangles_part(part, n_parts, clip, screen, fixed, outcode, triangl
     output, for ST_DRAW faces only, the rows [row0, row1) of the image their bounding box covers
     (the edge walker's bands skip a face outside theirs before fetching its corners). The faces are split
     into n_chunks contiguous chunks; chunk_counts: (n_chunks, COUNT_STRIDE) int64 output, row c
-    holding how many faces of chunk c got each status (columns ST_*); chunk_extent: (n_chunks,
+    holding how many faces of chunk c got each status (columns ST_*) and how many of its ST_DRAW
+    faces are back-facing (column COUNT_DRAWN_BACK); chunk_extent: (n_chunks,
     COUNT_STRIDE) float64 output, the screen area, bounding box and summed depth (EXTENT_*) of its
     ST_DRAW faces, from which the pipeline estimates the overdraw, and whether the faces come
     nearer or farther along the draw order, before drawing (an empty box has col0 >= col1).
@@ -208,18 +259,27 @@ def classify_triangles_part(part, n_parts, clip, screen, fixed, outcode, triangl
     divisions a drawn face made the bunny's cull-and-clip stage 0.35 ms (30%) slower.
     screen: (k, 4) project_vertices' screen positions (column 2: z_ndc).
 
-    Facing, as OpenGL decides it: for a triangle drawn as it is, from the signed area of its
-    snapped screen corners (exact integers; clockwise in the y-down image = counter-clockwise in
-    NDC = front), the same numbers the edge walker sets up with, so a triangle the snapping makes
-    degenerate is edge-on here too. For a triangle the clipper will cut (a corner in front of the
-    near plane or beyond the guard band, where there is no screen position), from the clip-space
-    determinant (facing_det), exact even across the eye's plane.
+    emit: write each ST_DRAW face to the draw list (draw_tris, draw_face, draw_facing, draw_rows,
+    as build_draw_list_part writes it, from index part_draw_start(part, ...) on, in file order)
+    and mark its vertices in used_vertices (when not 0-length), instead of writing status, facing
+    and face_rows (untouched). Only for a frame in which no vertex is in front of the near plane or
+    outside the guard band (no ST_CLIP face). That spares the frame build_draw_list's second pass
+    over every face and its status: the cull-and-clip stage at 1080p, Gouraud, min / median of
+    frames alternated in one process: ico8 on one thread 14.9 / 15.2 -> 12.9 / 13.2 ms, ico7 on
+    two 2.14 / 2.35 -> 1.94 / 2.12 ms.
     """
     m = triangles.shape[0]
     with_row_work = chunk_row_work.shape[1] > 0
-    for chunk in range(part * n_chunks // n_parts, (part + 1) * n_chunks // n_parts):
+    mark = used_vertices.shape[0] > 0
+    first_chunk = part * n_chunks // n_parts
+    out_start = first_chunk * m // n_chunks  # part_draw_start
+    out_tris, out_face = draw_tris[out_start:], draw_face[out_start:]
+    out_facing, out_rows = draw_facing[out_start:], draw_rows[out_start:]
+    slot = 0
+    for chunk in range(first_chunk, (part + 1) * n_chunks // n_parts):
         for s in range(N_STATUS):
             chunk_counts[chunk, s] = 0
+        n_back_drawn = 0
         area = 0.0
         depth_sum = 0.0
         box_col0 = width
@@ -229,16 +289,18 @@ def classify_triangles_part(part, n_parts, clip, screen, fixed, outcode, triangl
         # The chunk's faces as views indexed from 0 (see build_draw_list_part).
         first = chunk * m // n_chunks
         end = (chunk + 1) * m // n_chunks
-        tris, rows = triangles[first:end], face_rows[first:end]
-        chunk_status, chunk_facing = status[first:end], facing[first:end]
+        tris = triangles[first:end]
+        rows = face_rows[first:end] if not emit else face_rows[0:0]
+        chunk_status = status[first:end] if not emit else status[0:0]
+        chunk_facing = facing[first:end] if not emit else facing[0:0]
         row_work = chunk_row_work[chunk]
         for k in range(row_work.shape[0]):
             row_work[k] = 0.0
-        for f in range(chunk_status.shape[0]):
+        for f in range(end - first):
             a = tris[f, 0]
             b = tris[f, 1]
             c = tris[f, 2]
-            chunk_facing[f] = 1
+            face_facing = 1
             code_a = outcode[a]
             code_b = outcode[b]
             code_c = outcode[c]
@@ -250,7 +312,7 @@ def classify_triangles_part(part, n_parts, clip, screen, fixed, outcode, triangl
                     s = ST_EDGE_ON
                 else:
                     if det < 0.0:
-                        chunk_facing[f] = -1
+                        face_facing = -1
                     s = ST_BACK if det < 0.0 and cull_back else ST_CLIP
             else:
                 xa = fixed[a, 0]
@@ -263,11 +325,11 @@ def classify_triangles_part(part, n_parts, clip, screen, fixed, outcode, triangl
                 if area2 == 0:
                     s = ST_EDGE_ON
                 elif area2 > 0 and cull_back:
-                    chunk_facing[f] = -1
+                    face_facing = -1
                     s = ST_BACK
                 else:
                     if area2 > 0:
-                        chunk_facing[f] = -1
+                        face_facing = -1
                     # Reject a triangle whose bounding box holds no pixel centre inside the image.
                     col0 = max(ceil_div(min(xa, min(xb, xc)) - HALF, SUBPIXEL), 0)
                     col1 = min(ceil_div(max(xa, max(xb, xc)) - HALF, SUBPIXEL), width)
@@ -277,8 +339,25 @@ def classify_triangles_part(part, n_parts, clip, screen, fixed, outcode, triangl
                         s = ST_NO_PIXEL
                     else:
                         s = ST_DRAW
-                        rows[f, 0] = row0
-                        rows[f, 1] = row1
+                        if area2 > 0:
+                            n_back_drawn += 1
+                        if emit:
+                            # build_draw_list_part's entry: the corners sorted by y, without a branch.
+                            out_tris[slot, int(yb < ya) + int(yc < ya)] = a
+                            out_tris[slot, int(ya <= yb) + int(yc < yb)] = b
+                            out_tris[slot, int(ya <= yc) + int(yb <= yc)] = c
+                            out_face[slot] = first + f
+                            out_facing[slot] = face_facing
+                            out_rows[slot, 0] = row0
+                            out_rows[slot, 1] = row1
+                            slot += 1
+                            if mark:
+                                used_vertices[a] = 1
+                                used_vertices[b] = 1
+                                used_vertices[c] = 1
+                        else:
+                            rows[f, 0] = row0
+                            rows[f, 1] = row1
                         area += abs(area2)
                         depth_sum += screen[a, 2]
                         if with_row_work:
@@ -295,8 +374,11 @@ def classify_triangles_part(part, n_parts, clip, screen, fixed, outcode, triangl
                         box_col1 = max(box_col1, col1)
                         box_row0 = min(box_row0, row0)
                         box_row1 = max(box_row1, row1)
-            chunk_status[f] = s
+            if not emit:
+                chunk_status[f] = s
+                chunk_facing[f] = face_facing
             chunk_counts[chunk, s] += 1
+        chunk_counts[chunk, COUNT_DRAWN_BACK] = n_back_drawn
         chunk_extent[chunk, EXTENT_AREA] = area / (2.0 * SUBPIXEL * SUBPIXEL)
         chunk_extent[chunk, EXTENT_COL0] = box_col0
         chunk_extent[chunk, EXTENT_COL1] = box_col1
