@@ -31,6 +31,7 @@ from .jit import njit
 from .. import scratch
 from ..workers import current_threads, parts_for, run_parts
 from .edgewalk import SCRATCH_ROWS, raster_rows
+from .indexing import unsigned
 from .lighting import COLUMNS, W_ROWS
 from .shade import phong_rows, resolve_band
 
@@ -131,12 +132,14 @@ def bin_triangles_part(part, n_parts, draw_rows, row_band, per_band, bin_tris):
     for t in range(rows.shape[0]):
         row_first, row_end = rows[t, 0], rows[t, 1]
         if row_first < row_end:
-            for b in range(row_band[row_first], row_band[row_end - 1] + 1):
+            # Unsigned indices: no wrap-around (kernels/indexing.py).
+            for b in range(row_band[unsigned(row_first)], row_band[unsigned(row_end - 1)] + 1):
+                band = unsigned(b)
                 if counting:
-                    slots[b] += 1
+                    slots[band] += 1
                 else:
-                    bin_tris[slots[b]] = first + t
-                    slots[b] += 1
+                    bin_tris[unsigned(slots[band])] = first + t
+                    slots[band] += 1
 
 
 def rasterize(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels, extra_channels_back,

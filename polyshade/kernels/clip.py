@@ -17,6 +17,7 @@ from .jit import njit
 from ..workers import parts_for, run_parts
 
 from .edgewalk import HALF, SUBPIXEL, ceil_div, snap
+from .indexing import unsigned
 
 # Vertex outcode bits.
 OUT_NEAR = 1          # z < -w (or w <= 0): in front of the near plane, no valid projection
@@ -297,9 +298,10 @@ def classify_triangles_part(part, n_parts, clip, screen, fixed, outcode, triangl
         for k in range(row_work.shape[0]):
             row_work[k] = 0.0
         for f in range(end - first):
-            a = tris[f, 0]
-            b = tris[f, 1]
-            c = tris[f, 2]
+            # Unsigned corners: no wrap-around on the nine gathers through them (kernels/indexing.py).
+            a = unsigned(tris[f, 0])
+            b = unsigned(tris[f, 1])
+            c = unsigned(tris[f, 2])
             face_facing = 1
             code_a = outcode[a]
             code_b = outcode[b]
@@ -634,9 +636,9 @@ def build_draw_list_part(part, n_parts, n_chunks, slot_start, clip_start, chunk_
         for i in range(stat.shape[0]):
             s = stat[i]
             if s == ST_DRAW:
-                a = tris[i, 0]
-                b = tris[i, 1]
-                c = tris[i, 2]
+                a = unsigned(tris[i, 0])
+                b = unsigned(tris[i, 1])
+                c = unsigned(tris[i, 2])
                 ya = fixed[a, 1]
                 yb = fixed[b, 1]
                 yc = fixed[c, 1]
@@ -669,9 +671,9 @@ def build_draw_list_part(part, n_parts, n_chunks, slot_start, clip_start, chunk_
             else:
                 continue
             if mark:
-                used_vertices[tris[i, 0]] = 1
-                used_vertices[tris[i, 1]] = 1
-                used_vertices[tris[i, 2]] = 1
+                used_vertices[unsigned(tris[i, 0])] = 1
+                used_vertices[unsigned(tris[i, 1])] = 1
+                used_vertices[unsigned(tris[i, 2])] = 1
         chunk_back[chunk] = n_back
 
 

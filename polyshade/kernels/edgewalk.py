@@ -33,6 +33,7 @@ threads or bands.
 import numpy as np
 from .jit import njit
 
+from .indexing import unsigned
 from .shade import quantize_value
 
 # What a pixel's depth holds until a triangle covers it, in place of the +inf that Frame.depth
@@ -123,9 +124,11 @@ def _corner3(channels, channels_back, extra_channels, extra_channels_back, n_mes
     clipper's vertex) on the side `back` says."""
     if v < n_mesh:
         source = channels_back if back else channels
-        return source[v, first], source[v, first + 1], source[v, first + 2]
-    source = extra_channels_back if back else extra_channels
-    return source[v - n_mesh, first], source[v - n_mesh, first + 1], source[v - n_mesh, first + 2]
+        row = unsigned(v)
+    else:
+        source = extra_channels_back if back else extra_channels
+        row = unsigned(v - n_mesh)
+    return source[row, first], source[row, first + 1], source[row, first + 2]
 
 
 @njit(cache=True)
@@ -248,21 +251,22 @@ def raster_rows(row_lo, row_hi, bin_tris, bin_lo, bin_hi, screen, fixed, extra_s
         u_at = u_dx = u_dy = v_at = v_dx = v_dy = s_at = s_dx = s_dy = 0.0
         for k_walk in range(bin_lo, bin_hi):
             t = bin_tris[k_walk]
-            if draw_rows[t, 0] >= row_hi or draw_rows[t, 1] <= row_lo:
+            entry = unsigned(t)  # t's rows of the draw list, without wrap-around (kernels/indexing.py)
+            if draw_rows[entry, 0] >= row_hi or draw_rows[entry, 1] <= row_lo:
                 continue
             # The corners sorted by y (a tiny fixed network; ties keep their order), as scalars:
             # small arrays here would live in memory, not in registers. Arrays are indexed here,
             # not handed to a helper: a call with an array argument costs an atomic reference
             # count increment and decrement, which in this loop took 46% of the raster's perf samples.
-            v0 = draw_tris[t, 0]
-            v1 = draw_tris[t, 1]
-            v2 = draw_tris[t, 2]
-            x0 = fixed[v0, 0] if v0 < n_mesh else extra_fixed[v0 - n_mesh, 0]
-            y0 = fixed[v0, 1] if v0 < n_mesh else extra_fixed[v0 - n_mesh, 1]
-            x1 = fixed[v1, 0] if v1 < n_mesh else extra_fixed[v1 - n_mesh, 0]
-            y1 = fixed[v1, 1] if v1 < n_mesh else extra_fixed[v1 - n_mesh, 1]
-            x2 = fixed[v2, 0] if v2 < n_mesh else extra_fixed[v2 - n_mesh, 0]
-            y2 = fixed[v2, 1] if v2 < n_mesh else extra_fixed[v2 - n_mesh, 1]
+            v0 = draw_tris[entry, 0]
+            v1 = draw_tris[entry, 1]
+            v2 = draw_tris[entry, 2]
+            x0 = fixed[unsigned(v0), 0] if v0 < n_mesh else extra_fixed[unsigned(v0 - n_mesh), 0]
+            y0 = fixed[unsigned(v0), 1] if v0 < n_mesh else extra_fixed[unsigned(v0 - n_mesh), 1]
+            x1 = fixed[unsigned(v1), 0] if v1 < n_mesh else extra_fixed[unsigned(v1 - n_mesh), 0]
+            y1 = fixed[unsigned(v1), 1] if v1 < n_mesh else extra_fixed[unsigned(v1 - n_mesh), 1]
+            x2 = fixed[unsigned(v2), 0] if v2 < n_mesh else extra_fixed[unsigned(v2 - n_mesh), 0]
+            y2 = fixed[unsigned(v2), 1] if v2 < n_mesh else extra_fixed[unsigned(v2 - n_mesh), 1]
             if y1 < y0:
                 v0, x0, y0, v1, x1, y1 = v1, x1, y1, v0, x0, y0
             if y2 < y1:
@@ -288,16 +292,16 @@ def raster_rows(row_lo, row_hi, bin_tris, bin_lo, bin_hi, screen, fixed, extra_s
             ex2 = (x2 - x0) / SUBPIXEL
             ey2 = (y2 - y0) / SUBPIXEL
             inv_area = SUBPIXEL * SUBPIXEL / area2
-            z0 = screen[v0, 2] if v0 < n_mesh else extra_screen[v0 - n_mesh, 2]
-            z1 = screen[v1, 2] if v1 < n_mesh else extra_screen[v1 - n_mesh, 2]
-            z2 = screen[v2, 2] if v2 < n_mesh else extra_screen[v2 - n_mesh, 2]
+            z0 = screen[unsigned(v0), 2] if v0 < n_mesh else extra_screen[unsigned(v0 - n_mesh), 2]
+            z1 = screen[unsigned(v1), 2] if v1 < n_mesh else extra_screen[unsigned(v1 - n_mesh), 2]
+            z2 = screen[unsigned(v2), 2] if v2 < n_mesh else extra_screen[unsigned(v2 - n_mesh), 2]
             w0 = w1 = w2 = 1.0
             if use_w:
-                w0 = screen[v0, 3] if v0 < n_mesh else extra_screen[v0 - n_mesh, 3]
-                w1 = screen[v1, 3] if v1 < n_mesh else extra_screen[v1 - n_mesh, 3]
-                w2 = screen[v2, 3] if v2 < n_mesh else extra_screen[v2 - n_mesh, 3]
+                w0 = screen[unsigned(v0), 3] if v0 < n_mesh else extra_screen[unsigned(v0 - n_mesh), 3]
+                w1 = screen[unsigned(v1), 3] if v1 < n_mesh else extra_screen[unsigned(v1 - n_mesh), 3]
+                w2 = screen[unsigned(v2), 3] if v2 < n_mesh else extra_screen[unsigned(v2 - n_mesh), 3]
             if rgb_sweep or six_sweep:
-                back = draw_facing[t] < 0
+                back = draw_facing[entry] < 0
                 r0, g0, b0 = _corner3(channels, channels_back, extra_channels, extra_channels_back, n_mesh, v0, back, 0)
                 r1, g1, b1 = _corner3(channels, channels_back, extra_channels, extra_channels_back, n_mesh, v1, back, 0)
                 r2, g2, b2 = _corner3(channels, channels_back, extra_channels, extra_channels_back, n_mesh, v2, back, 0)
@@ -309,15 +313,17 @@ def raster_rows(row_lo, row_hi, bin_tris, bin_lo, bin_hi, screen, fixed, extra_s
                     u2, v2_, s2 = _corner3(channels, channels_back, extra_channels, extra_channels_back, n_mesh, v2,
                                            back, 3)
             elif n_channels and sweep != SWEEP_DEPTH:
-                back = draw_facing[t] < 0
+                back = draw_facing[entry] < 0
                 for corner in range(3):
                     v = v0 if corner == 0 else (v1 if corner == 1 else v2)
                     inv_w = w0 if corner == 0 else (w1 if corner == 1 else w2)
                     for ch in range(n_channels):
                         if v < n_mesh:
-                            value = channels_back[v, ch] if back else channels[v, ch]
+                            row = unsigned(v)
+                            value = channels_back[row, ch] if back else channels[row, ch]
                         else:
-                            value = extra_channels_back[v - n_mesh, ch] if back else extra_channels[v - n_mesh, ch]
+                            row = unsigned(v - n_mesh)
+                            value = extra_channels_back[row, ch] if back else extra_channels[row, ch]
                         vals[corner, ch] = value * inv_w
             # (value at the top vertex, d/dx, d/dy) of depth, 1/w and each channel (/ w): one _plane
             # for all, so that the RGB sweep's scalars are the general loop's values, bit for bit.

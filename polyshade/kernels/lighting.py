@@ -18,6 +18,7 @@ see Python objects.
 import math
 
 import numpy as np
+from .indexing import unsigned
 from .jit import njit
 
 from ..workers import parts_for, run_parts
@@ -367,8 +368,8 @@ def illuminate_points_part(part, n_parts, positions, normals, colors, flip, mate
                 m += 1
             i += 1
         for j in range(m):
-            p = chosen[j]
-            c = p * color_step
+            p = unsigned(chosen[j])  # no wrap-around (kernels/indexing.py)
+            c = unsigned(chosen[j] * color_step)
             own[W_NX * n + j] = sign * normals[p, 0]
             own[W_NY * n + j] = sign * normals[p, 1]
             own[W_NZ * n + j] = sign * normals[p, 2]
@@ -380,7 +381,7 @@ def illuminate_points_part(part, n_parts, positions, normals, colors, flip, mate
             own[W_CB * n + j] = colors[c, 2]
         illuminate_columns(own, m, material, lights)
         for j in range(m):
-            p = chosen[j]
+            p = unsigned(chosen[j])  # no wrap-around (kernels/indexing.py)
             r = own[W_R * n + j]
             g = own[W_G * n + j]
             b = own[W_B * n + j]

@@ -9,6 +9,7 @@ unlit modes only look up a colour per visible triangle, Gouraud copies the inter
 import math
 
 import numpy as np
+from .indexing import unsigned
 from .jit import njit
 
 from ..workers import parts_for, run_parts
@@ -92,9 +93,10 @@ def resolve_band(band, n_bands, how, tri_id, gbuf, copy_from, colors, background
                     pixels[i, 1] = quantize_value(gbuf[row, copy_from + 1, i])
                     pixels[i, 2] = quantize_value(gbuf[row, copy_from + 2, i])
                 elif how == RESOLVE_TABLE:
-                    pixels[i, 0] = quantize_value(colors[t, 0])
-                    pixels[i, 1] = quantize_value(colors[t, 1])
-                    pixels[i, 2] = quantize_value(colors[t, 2])
+                    entry = unsigned(t)  # t >= 0 here: no wrap-around (kernels/indexing.py)
+                    pixels[i, 0] = quantize_value(colors[entry, 0])
+                    pixels[i, 1] = quantize_value(colors[entry, 1])
+                    pixels[i, 2] = quantize_value(colors[entry, 2])
                 else:
                     pixels[i, 0] = c0
                     pixels[i, 1] = c1
@@ -202,7 +204,7 @@ def phong_rows(row_lo, row_hi, tri_id, gbuf, band_row0, normal_at, position_at, 
                     own[W_R * n + j] = 0.0
             # ... the face normal where it is too short, flipped on a back face.
             for j in range(m):
-                t = ids[j]
+                t = unsigned(ids[j])  # a drawn triangle (the run has no -1): no wrap-around (kernels/indexing.py)
                 if own[W_R * n + j] < MIN_NORMAL_LENGTH:
                     f = draw_face[t]
                     own[W_NX * n + j] = face_normals[f, 0]
