@@ -372,9 +372,10 @@ def raster_rows(row_lo, row_hi, bin_tris, bin_lo, bin_hi, screen, fixed, extra_s
                     fresh = 0  # pixels this span covers first (their depth was still EMPTY_DEPTH)
                     if sweep == SWEEP_CHANNELS:
                         # The pixels of the span this triangle won in the depth sweep; their w as it gave them.
+                        grow = unsigned(row - band_row0)
                         for i in range(i0, i1):
-                            if tri_id[row - band_row0, i] == t:
-                                span_w[i - i0] = 1.0 / iw
+                            if tri_id[grow, unsigned(i)] == t:
+                                span_w[unsigned(i - i0)] = 1.0 / iw
                                 passed += 1
                             iw += dw_dx
                     elif rgb_sweep:
@@ -390,14 +391,17 @@ def raster_rows(row_lo, row_hi, bin_tris, bin_lo, bin_hi, screen, fixed, extra_s
                         d2 = b_dx
                         dz = dz_dx
                         diw = dw_dx
+                        depth_row = unsigned(row - band_row0)
+                        rgb_row = unsigned(row)
                         for i in range(i0, i1):
-                            behind = depth[row - band_row0, i]
+                            col = unsigned(i)
+                            behind = depth[depth_row, col]
                             if z < behind and z <= 1.0:
-                                depth[row - band_row0, i] = z
+                                depth[depth_row, col] = z
                                 w = 1.0 / iw
-                                rgb_8bit[row, 3 * i] = quantize_value(c0 * w)
-                                rgb_8bit[row, 3 * i + 1] = quantize_value(c1 * w)
-                                rgb_8bit[row, 3 * i + 2] = quantize_value(c2 * w)
+                                rgb_8bit[rgb_row, unsigned(3 * i)] = quantize_value(c0 * w)
+                                rgb_8bit[rgb_row, unsigned(3 * i + 1)] = quantize_value(c1 * w)
+                                rgb_8bit[rgb_row, unsigned(3 * i + 2)] = quantize_value(c2 * w)
                                 passed += 1
                                 if behind == EMPTY_DEPTH:
                                     fresh += 1
@@ -431,19 +435,20 @@ def raster_rows(row_lo, row_hi, bin_tris, bin_lo, bin_hi, screen, fixed, extra_s
                         d5 = s_dx
                         dz = dz_dx
                         diw = dw_dx
-                        grow = row - band_row0
+                        grow = unsigned(row - band_row0)
                         for i in range(i0, i1):
-                            behind = depth[row - band_row0, i]
+                            col = unsigned(i)
+                            behind = depth[grow, col]
                             if z < behind and z <= 1.0:
-                                depth[row - band_row0, i] = z
-                                tri_id[row - band_row0, i] = t
+                                depth[grow, col] = z
+                                tri_id[grow, col] = t
                                 w = 1.0 / iw
-                                gbuf[grow, 0, i] = c0 * w
-                                gbuf[grow, 1, i] = c1 * w
-                                gbuf[grow, 2, i] = c2 * w
-                                gbuf[grow, 3, i] = c3 * w
-                                gbuf[grow, 4, i] = c4 * w
-                                gbuf[grow, 5, i] = c5 * w
+                                gbuf[grow, 0, col] = c0 * w
+                                gbuf[grow, 1, col] = c1 * w
+                                gbuf[grow, 2, col] = c2 * w
+                                gbuf[grow, 3, col] = c3 * w
+                                gbuf[grow, 4, col] = c4 * w
+                                gbuf[grow, 5, col] = c5 * w
                                 passed += 1
                                 if behind == EMPTY_DEPTH:
                                     fresh += 1
@@ -465,16 +470,18 @@ def raster_rows(row_lo, row_hi, bin_tris, bin_lo, bin_hi, screen, fixed, extra_s
                         diw = dw_dx
                         # (w is 1 exactly without perspective: 1/w is the constant plane 1.)
                         keep_w = n_channels > 0 and sweep == SWEEP_ALL
+                        grow = unsigned(row - band_row0)
                         for i in range(i0, i1):
-                            behind = depth[row - band_row0, i]
+                            col = unsigned(i)
+                            behind = depth[grow, col]
                             if z < behind and z <= 1.0:
-                                depth[row - band_row0, i] = z
-                                tri_id[row - band_row0, i] = t
+                                depth[grow, col] = z
+                                tri_id[grow, col] = t
                                 passed += 1
                                 if behind == EMPTY_DEPTH:
                                     fresh += 1
                                 if keep_w:
-                                    span_w[i - i0] = 1.0 / iw
+                                    span_w[unsigned(i - i0)] = 1.0 / iw
                             z += dz
                             iw += diw
                         band_written += passed
@@ -489,17 +496,19 @@ def raster_rows(row_lo, row_hi, bin_tris, bin_lo, bin_hi, screen, fixed, extra_s
                             d0 = dqdx[first]
                             d1 = dqdx[first + 1]
                             d2 = dqdx[first + 2]
+                            grow = unsigned(row - band_row0)
                             for i in range(i0, i1):
-                                if tri_id[row - band_row0, i] == t:
-                                    w = span_w[i - i0]
+                                col = unsigned(i)
+                                if tri_id[grow, col] == t:
+                                    w = span_w[unsigned(i - i0)]
                                     if direct_rgb:
-                                        rgb_8bit[row, 3 * i] = quantize_value(c0 * w)
-                                        rgb_8bit[row, 3 * i + 1] = quantize_value(c1 * w)
-                                        rgb_8bit[row, 3 * i + 2] = quantize_value(c2 * w)
+                                        rgb_8bit[unsigned(row), unsigned(3 * i)] = quantize_value(c0 * w)
+                                        rgb_8bit[unsigned(row), unsigned(3 * i + 1)] = quantize_value(c1 * w)
+                                        rgb_8bit[unsigned(row), unsigned(3 * i + 2)] = quantize_value(c2 * w)
                                     else:
-                                        gbuf[row - band_row0, first, i] = c0 * w
-                                        gbuf[row - band_row0, first + 1, i] = c1 * w
-                                        gbuf[row - band_row0, first + 2, i] = c2 * w
+                                        gbuf[grow, first, col] = c0 * w
+                                        gbuf[grow, first + 1, col] = c1 * w
+                                        gbuf[grow, first + 2, col] = c2 * w
                                 c0 += d0
                                 c1 += d1
                                 c2 += d2
