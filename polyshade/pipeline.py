@@ -282,14 +282,13 @@ def _render(mesh, scene, aovs, quantized, keep_depth):
     n_vertices = positions.shape[0]
     timer.lap("prepare")
 
-    # 2. vertex stage: clip-space positions.
+    # 2. vertex stage: screen positions and outcodes.
     vp = view_projection(camera, width, height)
-    clip = scratch.take("clip", (n_vertices, 4))
     screen = scratch.take("screen", (n_vertices, 4))
     fixed = scratch.take("fixed", (n_vertices, 2), np.int64)
     outcode = scratch.take("outcode", n_vertices, np.uint8)
     gx, gy = clip_kernels.guard_factors(width, height)
-    outcodes = clip_kernels.project_vertices(positions, vp, width, height, gx, gy, clip, screen, fixed, outcode)
+    outcodes = clip_kernels.project_vertices(positions, vp, width, height, gx, gy, screen, fixed, outcode)
     timer.lap("transform")
 
     # 3. triangle stage: cull, clip, draw list.
@@ -320,7 +319,7 @@ def _render(mesh, scene, aovs, quantized, keep_depth):
         if used_vertices.shape[0]:
             used_vertices.fill(0)
     emitted = clip_kernels.classify_triangles(
-        clip, screen, fixed, outcode, triangles, cull_back, width, height, n_chunks, status, facing, face_rows,
+        positions, vp, screen, fixed, outcode, triangles, cull_back, width, height, n_chunks, status, facing, face_rows,
         chunk_counts, chunk_extent, float(RASTER_SETUP_PIXELS), bin_shift, chunk_row_work, draw_list, used_vertices)
     n_status = chunk_counts[:, :clip_kernels.N_STATUS].sum(axis=0)
     n_clip = int(n_status[clip_kernels.ST_CLIP])
@@ -339,7 +338,7 @@ def _render(mesh, scene, aovs, quantized, keep_depth):
         pieces = scratch.take("pieces", ((clip_kernels.MAX_POLY - 2) * n_clip, 3), np.int64)
         if n_clip:
             n_extra, n_pieces = clip_kernels.clip_triangles(
-                clip, triangles, clipped, scene.perspective_correct, width, height, gx, gy,
+                positions, vp, triangles, clipped, scene.perspective_correct, width, height, gx, gy,
                 extra_screen, extra_fixed, extra_weights, extra_source, piece_count, pieces)
         n_draw = int(n_status[clip_kernels.ST_DRAW]) + n_pieces
         draw_tris = scratch.take("draw_tris", (n_draw, 3), np.int32)

@@ -42,10 +42,10 @@ PLAN = (
     ("topology.closed_surface", "i32[2] i64[1] i64[1] i64[1] i32[1] i32[1] i64[1]", 0.3),
     ("objtext.count_lines", "u8[1]ro", 0.1),
     ("objtext.scan_plain_obj", "u8[1]ro f64[2] f64[2] i32[1] i32[1] i32[1]", 1.0),
-    ("clip.project_vertices_part", "i64 i64 f64[1]ro f64[2] i64 i64 f64 f64 f64[1] f64[1] i64[1] u8[1] u8[1]", 0.45),
+    ("clip.project_vertices_part", "i64 i64 f64[1]ro f64[2] i64 i64 f64 f64 f64[1] i64[1] u8[1] u8[1]", 0.45),
     ("clip.classify_triangles_part",
-     "i64 i64 f64[2] f64[2] i64[2] u8[1] i32[2]ro bool i64 i64 i64 i8[1] i8[1] i32[2] i64[2] f64[2] f64 i64 f64[2] "
-     "bool i32[2] i32[1] i8[1] i32[2] u8[1]",
+     "i64 i64 f64[2]ro f64[2] f64[2] i64[2] u8[1] i32[2]ro bool i64 i64 i64 i8[1] i8[1] i32[2] i64[2] f64[2] f64 i64 "
+     "f64[2] bool i32[2] i32[1] i8[1] i32[2] u8[1]",
      1.3),
     ("edgewalk.raster_rows",
      "i64 i64 i32[1] i64 i64 f64[2] i64[2] f64[2] i64[2] f64[2]ro f64[2]ro f64[2] f64[2] i32[2] i8[1] i32[2] "

@@ -248,10 +248,9 @@ def test_classify_emits_the_draw_list_that_build_draw_list_writes(seed, n_faces,
     camera = resolve_camera(scene.camera, vertices.min(axis=0), vertices.max(axis=0))
     vp = view_projection(camera, width, height)
     gx, gy = ck.guard_factors(width, height)
-    clip, screen = np.empty((k, 4)), np.empty((k, 4))
+    positions, screen = np.ascontiguousarray(vertices), np.empty((k, 4))
     fixed, outcode = np.empty((k, 2), np.int64), np.empty(k, np.uint8)
-    codes = ck.project_vertices(np.ascontiguousarray(vertices), vp, width, height, gx, gy, clip, screen, fixed,
-                                outcode)
+    codes = ck.project_vertices(positions, vp, width, height, gx, gy, screen, fixed, outcode)
     assert codes == int(np.bitwise_or.reduce(outcode)) and not codes & (ck.OUT_NEAR | ck.OUT_GUARD)
     shift = ck.row_bin_shift(height)
 
@@ -260,9 +259,9 @@ def test_classify_emits_the_draw_list_that_build_draw_list_writes(seed, n_faces,
         face_rows = np.full((n_faces, 2), -9, np.int32)
         counts = np.full((n_chunks, ck.COUNT_STRIDE), -9, np.int64)
         extent, row_work = np.full((n_chunks, ck.COUNT_STRIDE), np.nan), np.full((n_chunks, ck.ROW_BINS), np.nan)
-        result = ck.classify_triangles(clip, screen, fixed, outcode, triangles, cull_back, width, height, n_chunks,
-                                       status, facing, face_rows, counts, extent, 20.0, shift, row_work, draw_list,
-                                       used)
+        result = ck.classify_triangles(positions, vp, screen, fixed, outcode, triangles, cull_back, width, height,
+                                       n_chunks, status, facing, face_rows, counts, extent, 20.0, shift, row_work,
+                                       draw_list, used)
         return result, status, facing, face_rows, counts, extent, row_work
 
     _, status, facing, face_rows, counts, extent, row_work = classify(None, None)
@@ -306,19 +305,18 @@ def test_classify_row_work_is_each_drawn_face_in_its_rows(height):
     camera = resolve_camera(scene.camera, vertices.min(axis=0), vertices.max(axis=0))
     vp = view_projection(camera, width, height)
     k, m = vertices.shape[0], triangles.shape[0]
-    clip, screen = np.empty((k, 4)), np.empty((k, 4))
+    positions, screen = np.ascontiguousarray(vertices, np.float64), np.empty((k, 4))
     fixed, outcode = np.empty((k, 2), np.int64), np.empty(k, np.uint8)
     gx, gy = ck.guard_factors(width, height)
-    ck.project_vertices(np.ascontiguousarray(vertices, np.float64), vp, width, height, gx, gy, clip, screen, fixed,
-                        outcode)
+    ck.project_vertices(positions, vp, width, height, gx, gy, screen, fixed, outcode)
     status, facing, face_rows = np.empty(m, np.int8), np.empty(m, np.int8), np.empty((m, 2), np.int32)
     n_chunks = 5
     counts, extent = np.empty((n_chunks, ck.COUNT_STRIDE), np.int64), np.empty((n_chunks, ck.COUNT_STRIDE))
     row_work = np.full((n_chunks, ck.ROW_BINS), np.nan)
     shift = ck.row_bin_shift(height)
     assert -(-height // (1 << shift)) <= ck.ROW_BINS and (shift == 0 or -(-height // (1 << (shift - 1))) > ck.ROW_BINS)
-    ck.classify_triangles(clip, screen, fixed, outcode, triangles.astype(np.int32), True, width, height, n_chunks,
-                          status, facing, face_rows, counts, extent, 20.0, shift, row_work)
+    ck.classify_triangles(positions, vp, screen, fixed, outcode, triangles.astype(np.int32), True, width, height,
+                          n_chunks, status, facing, face_rows, counts, extent, 20.0, shift, row_work)
     drawn = status == ck.ST_DRAW
     assert drawn.sum() > 100
     total = row_work.sum(axis=0)

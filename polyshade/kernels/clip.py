@@ -55,28 +55,28 @@ def guard_factors(width, height):
     return 1.0 + 2.0 * GUARD_BAND_PX / width, 1.0 + 2.0 * GUARD_BAND_PX / height
 
 
-def project_vertices(positions, view_projection, width, height, gx, gy, clip, screen, fixed, outcode):
+def project_vertices(positions, view_projection, width, height, gx, gy, screen, fixed, outcode):
     """project_vertices_part() for every vertex, a range of vertices per current thread (polyshade.workers).
 
-    positions (k, 3), clip (k, 4), screen (k, 4), fixed (k, 2): C-contiguous; the kernel gets them
-    flat (views of the same memory, see project_vertices_part). Returns the union (bitwise or) of
-    the outcodes: without OUT_NEAR or OUT_GUARD in it, no face of the frame needs clipping."""
+    positions (k, 3), screen (k, 4), fixed (k, 2): C-contiguous; the kernel gets them flat (views of
+    the same memory, see project_vertices_part). Returns the union (bitwise or) of the outcodes:
+    without OUT_NEAR or OUT_GUARD in it, no face of the frame needs clipping."""
     n_parts = parts_for(positions.shape[0], MIN_VERTICES_PER_PART)
     unions = np.zeros(n_parts, np.uint8)  # written once a part, at its end
     run_parts(project_vertices_part, n_parts, positions.reshape(-1), view_projection, width, height, gx, gy,
-              clip.reshape(-1), screen.reshape(-1), fixed.reshape(-1), outcode, unions)
+              screen.reshape(-1), fixed.reshape(-1), outcode, unions)
     return int(np.bitwise_or.reduce(unions))
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def project_vertices_part(part, n_parts, positions, view_projection, width, height, gx, gy, clip, screen, fixed,
-                          outcode, unions):
+def project_vertices_part(part, n_parts, positions, view_projection, width, height, gx, gy, screen, fixed, outcode,
+                          unions):
     """Transform to clip space, divide by w, apply the viewport and snap, in one pass.
 
     This call does vertices [part * k // n_parts, (part + 1) * k // n_parts).
 
     positions: (3k,) float64 world space, vertex v at [3v, 3v + 3); view_projection: (4, 4)
-    world-to-clip. Outputs, flat like positions: clip (4k,) clip-space positions; screen (4k,)
+    world-to-clip. Outputs, flat like positions: screen (4k,)
     [x_screen, y_screen (pixels, row 0 at the top), z_ndc, 1 / w]; fixed (2k,) int64 the screen
     position snapped to the sub-pixel grid; outcode (k,) uint8; unions[part] the union of this part's
     outcodes. Vertices in front of the near plane or outside the guard band get screen = 0
@@ -93,7 +93,7 @@ def project_vertices_part(part, n_parts, positions, view_projection, width, heig
     # the negative-index fix-up of every load and store.
     first = part * k // n_parts
     end = (part + 1) * k // n_parts
-    positions, clip, screen = positions[3 * first:3 * end], clip[4 * first:4 * end], screen[4 * first:4 * end]
+    positions, screen = positions[3 * first:3 * end], screen[4 * first:4 * end]
     fixed, outcode = fixed[2 * first:2 * end], outcode[first:end]
     m = view_projection
     m00, m01, m02, m03 = m[0, 0], m[0, 1], m[0, 2], m[0, 3]
@@ -109,10 +109,6 @@ def project_vertices_part(part, n_parts, positions, view_projection, width, heig
         y = m10 * px + m11 * py + m12 * pz + m13
         z = m20 * px + m21 * py + m22 * pz + m23
         w = m30 * px + m31 * py + m32 * pz + m33
-        clip[4 * v] = x
-        clip[4 * v + 1] = y
-        clip[4 * v + 2] = z
-        clip[4 * v + 3] = w
         code = 0
         if z < -w or not w > 0.0:
             code |= OUT_NEAR
@@ -146,15 +142,32 @@ def project_vertices_part(part, n_parts, positions, view_projection, width, heig
 
 
 @njit(cache=True)
-def facing_det(clip, a, b, c):
-    """det[[x, y, w]] of three clip-space vertices: > 0 front-facing (counter-clockwise in NDC).
+def clip_position(positions, view_projection, v):
+    """(x, y, z, w) in clip space of vertex v of positions (k, 3): the operations of
+    project_vertices_part, in its order, so the same bits. The frame keeps no clip-space positions
+    (32 bytes a vertex written every frame, and read only for the few faces the clipper handles):
+    the clipper and facing_det compute them from the world-space ones."""
+    m = view_projection
+    px = positions[v, 0]
+    py = positions[v, 1]
+    pz = positions[v, 2]
+    return (m[0, 0] * px + m[0, 1] * py + m[0, 2] * pz + m[0, 3],
+            m[1, 0] * px + m[1, 1] * py + m[1, 2] * pz + m[1, 3],
+            m[2, 0] * px + m[2, 1] * py + m[2, 2] * pz + m[2, 3],
+            m[3, 0] * px + m[3, 1] * py + m[3, 2] * pz + m[3, 3])
+
+
+@njit(cache=True)
+def facing_det(positions, view_projection, a, b, c):
+    """det[[x, y, w]] of three vertices in clip space (clip_position): > 0 front-facing
+    (counter-clockwise in NDC).
 
     For a perspective projection this equals a positive multiple of dot(n, eye - v0) in eye space,
     so it is the exact facing test even for triangles that cross the eye's plane.
     """
-    x0, y0, w0 = clip[a, 0], clip[a, 1], clip[a, 3]
-    x1, y1, w1 = clip[b, 0], clip[b, 1], clip[b, 3]
-    x2, y2, w2 = clip[c, 0], clip[c, 1], clip[c, 3]
+    x0, y0, _, w0 = clip_position(positions, view_projection, a)
+    x1, y1, _, w1 = clip_position(positions, view_projection, b)
+    x2, y2, _, w2 = clip_position(positions, view_projection, c)
     return x0 * (y1 * w2 - w1 * y2) - y0 * (x1 * w2 - w1 * x2) + w0 * (x1 * y2 - y1 * x2)
 
 
@@ -182,9 +195,9 @@ def row_bin_shift(height):
     return shift
 
 
-def classify_triangles(clip, screen, fixed, outcode, triangles, cull_back, width, height, n_chunks, status, facing,
-                       face_rows, chunk_counts, chunk_extent, setup_pixels, bin_shift, chunk_row_work, draw_list=None,
-                       used_vertices=None):
+def classify_triangles(positions, view_projection, screen, fixed, outcode, triangles, cull_back, width, height,
+                       n_chunks, status, facing, face_rows, chunk_counts, chunk_extent, setup_pixels, bin_shift,
+                       chunk_row_work, draw_list=None, used_vertices=None):
     """classify_triangles_part() for every chunk, spread over the current threads (polyshade.workers).
 
     draw_list: None, or (draw_tris (m, 3) int32, draw_face (m,) int32, draw_facing (m,) int8,
@@ -199,9 +212,9 @@ def classify_triangles(clip, screen, fixed, outcode, triangles, cull_back, width
     emit = draw_list is not None
     draw_tris, draw_face, draw_facing, draw_rows = draw_list if emit else _NO_DRAW_LIST
     used_vertices = _NO_VERTICES if used_vertices is None else used_vertices
-    run_parts(classify_triangles_part, n_parts, clip, screen, fixed, outcode, triangles, cull_back, width, height,
-              n_chunks, status, facing, face_rows, chunk_counts, chunk_extent, setup_pixels, bin_shift,
-              chunk_row_work, emit, draw_tris, draw_face, draw_facing, draw_rows, used_vertices)
+    run_parts(classify_triangles_part, n_parts, positions, view_projection, screen, fixed, outcode, triangles,
+              cull_back, width, height, n_chunks, status, facing, face_rows, chunk_counts, chunk_extent, setup_pixels,
+              bin_shift, chunk_row_work, emit, draw_tris, draw_face, draw_facing, draw_rows, used_vertices)
     if not emit:
         return None
     # Part p wrote its faces from its first face on (part_draw_start); the parts after the first
@@ -233,9 +246,9 @@ _NO_VERTICES = np.zeros(0, np.uint8)
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def classify_triangles_part(part, n_parts, clip, screen, fixed, outcode, triangles, cull_back, width, height,
-                            n_chunks, status, facing, face_rows, chunk_counts, chunk_extent, setup_pixels,
-                            bin_shift, chunk_row_work, emit, draw_tris, draw_face, draw_facing, draw_rows,
+def classify_triangles_part(part, n_parts, positions, view_projection, screen, fixed, outcode, triangles, cull_back,
+                            width, height, n_chunks, status, facing, face_rows, chunk_counts, chunk_extent,
+                            setup_pixels, bin_shift, chunk_row_work, emit, draw_tris, draw_face, draw_facing, draw_rows,
                             used_vertices):
     """Decide per triangle: outside, back-face culled, edge-on, no pixel, drawn, or clipped.
 
@@ -258,7 +271,8 @@ def classify_triangles_part(part, n_parts, clip, screen, fixed, outcode, triangl
     the bins its rows reach (from which the pipeline splits the rows between threads:
     bands.work_balanced_bounds); with 0 columns, not computed. A shift, not a division: two integer
     divisions a drawn face made the bunny's cull-and-clip stage 0.35 ms (30%) slower.
-    screen: (k, 4) project_vertices' screen positions (column 2: z_ndc).
+    positions: (k, 3) world space, view_projection (4, 4): facing_det's, for the faces the clipper
+    will cut. screen: (k, 4) project_vertices' screen positions (column 2: z_ndc).
 
     emit: write each ST_DRAW face to the draw list (draw_tris, draw_face, draw_facing, draw_rows,
     as build_draw_list_part writes it, from index part_draw_start(part, ...) on, in file order)
@@ -309,7 +323,7 @@ def classify_triangles_part(part, n_parts, clip, screen, fixed, outcode, triangl
             if code_a & code_b & code_c & OUT_VIEW:
                 s = ST_OUTSIDE
             elif (code_a | code_b | code_c) & (OUT_NEAR | OUT_GUARD):
-                det = facing_det(clip, a, b, c)
+                det = facing_det(positions, view_projection, a, b, c)
                 if det == 0.0 or not (det == det):
                     s = ST_EDGE_ON
                 else:
@@ -507,9 +521,12 @@ def _screen_weights(clip, a, b, c, p, fallback, out):
 
 
 @njit(cache=True)
-def clip_triangles(clip, triangles, faces, perspective, width, height, gx, gy,
+def clip_triangles(positions, view_projection, triangles, faces, perspective, width, height, gx, gy,
                    extra_screen, extra_fixed, extra_weights, extra_source, piece_count, pieces):
     """Clip the triangles `faces` (indices into `triangles`) and emit their pieces.
+
+    positions: (k, 3) world space, view_projection (4, 4): the faces' corners in clip space
+    (clip_position).
 
     For each clipped face i: piece_count[i] pieces, written as rows pieces[offset:offset+count]
     of local polygon vertex numbers turned into extra-vertex indices (relative to the extra arrays).
@@ -525,14 +542,15 @@ def clip_triangles(clip, triangles, faces, perspective, width, height, gx, gy,
     tmp_poly = np.empty((MAX_POLY, 4))
     tmp_weights = np.empty((MAX_POLY, 3))
     screen_w = np.empty(3)
+    corners = np.empty((3, 4))  # the face's corners in clip space
     n_extra = 0
     n_pieces = 0
     for i in range(faces.shape[0]):
         f = faces[i]
-        a = triangles[f, 0]
-        b = triangles[f, 1]
-        c = triangles[f, 2]
-        n = _clip_polygon(clip, a, b, c, gx, gy, poly, weights, tmp_poly, tmp_weights)
+        for corner in range(3):
+            corners[corner, 0], corners[corner, 1], corners[corner, 2], corners[corner, 3] = clip_position(
+                positions, view_projection, triangles[f, corner])
+        n = _clip_polygon(corners, 0, 1, 2, gx, gy, poly, weights, tmp_poly, tmp_weights)
         piece_count[i] = max(n - 2, 0)
         first = n_extra
         for v in range(n):
@@ -551,7 +569,7 @@ def clip_triangles(clip, triangles, faces, perspective, width, height, gx, gy,
             if perspective:
                 extra_weights[n_extra, :] = weights[v, :]
             else:
-                _screen_weights(clip, a, b, c, poly[v], weights[v], screen_w)
+                _screen_weights(corners, 0, 1, 2, poly[v], weights[v], screen_w)
                 extra_weights[n_extra, :] = screen_w
             extra_source[n_extra] = f
             n_extra += 1
