@@ -30,9 +30,11 @@ import threading
 # (kernel, its argument types, seconds it took to compile here: the weight that splits the plan).
 # Types: i8/i32/i64/u8/u64/f64/bool scalars; an array is a dtype with [ndim], C-contiguous, and "ro"
 # when read-only (the mesh's arrays are). The seconds were measured in one process compiling PLAN in
-# order on this 2-core VM (2026-12-13); a kernel's callees count with the first kernel to call them.
+# order on this 2-core VM (2026-12-13 22:40, 12.4 s in all; the session before measured 11.9 s with
+# build_draw_list_part, which frames that clip nothing no longer call); a kernel's callees count
+# with the first kernel to call them.
 PLAN = (
-    ("normals.face_normals", "f64[2]ro i32[2]ro f64[2] f64[2]", 0.5),
+    ("normals.face_normals", "f64[2]ro i32[2]ro f64[2] f64[2]", 0.6),
     ("normals.welded_vertex_sums", "i32[1] f64[2] f64[2] f64[2] f64[1] i64[1]", 0.15),
     ("normals.number_by_first_use", "i32[1] i32[1] i64[1] i64[1] i32[1]", 0.1),
     ("normals.gather_rows", "f64[2]ro i64[1] f64[2]", 0.1),
@@ -41,24 +43,24 @@ PLAN = (
     ("topology.weld_bits", "u64[2] i32[1] i32[1] i32[1]", 0.15),
     ("topology.closed_surface", "i32[2] i64[1] i64[1] i64[1] i32[1] i32[1] i64[1]", 0.3),
     ("objtext.count_lines", "u8[1]ro", 0.1),
-    ("objtext.scan_plain_obj", "u8[1]ro f64[2] f64[2] i32[1] i32[1] i32[1]", 1.0),
+    ("objtext.scan_plain_obj", "u8[1]ro f64[2] f64[2] i32[1] i32[1] i32[1]", 1.6),
     ("clip.project_vertices_part", "i64 i64 f64[1]ro f64[2] i64 i64 f64 f64 f64[1] i64[1] u8[1] u8[1]", 0.45),
     ("clip.classify_triangles_part",
      "i64 i64 f64[2]ro f64[2] f64[2] i64[2] u8[1] i32[2]ro bool i64 i64 i64 i8[1] i8[1] i32[2] i64[2] f64[2] f64 i64 "
      "f64[2] bool i32[2] i32[1] i8[1] i32[2] u8[1]",
-     1.3),
+     1.2),
     ("edgewalk.raster_rows",
      "i64 i64 i32[1] i64 i64 f64[2] i64[2] f64[2] i64[2] f64[2]ro f64[2]ro f64[2] f64[2] i32[2] i8[1] i32[2] "
-     "bool bool f64[2] i32[2] f64[3] i64 bool f64[1] u8[2] f64[2] f64[1]", 3.7),
+     "bool bool f64[2] i32[2] f64[3] i64 bool f64[1] u8[2] f64[2] f64[1]", 4.0),
     ("bands.bin_triangles_part", "i64 i64 i32[2] i32[1] i64[2] i32[1]", 0.15),
-    ("shade.resolve_band", "i64 i64 i64 i32[2] f64[3] i64 f64[2] f64[1] bool f64[3] u8[3]", 0.35),
+    ("shade.resolve_band", "i64 i64 i64 i32[2] f64[3] i64 f64[2] f64[1] bool f64[3] u8[3]", 0.4),
     ("shade.flat_face_points_part", "i64 i64 f64[2]ro i32[2]ro f64[2]ro f64[2]ro i32[1] i8[1] f64[2] f64[2] f64[2]",
-     0.45),
+     0.2),
     ("shade.phong_rows",
      "i64 i64 i32[2] f64[3] i64 i64 i64 i64 f64[2] i32[1] i8[1] f64[2]ro f64[1] f64[2] f64[1] bool f64[3] u8[3] "
      "bool f64[3] f64[1]", 2.05),
     ("lighting.illuminate_points_part",
-     "i64 i64 f64[2]ro f64[2]ro f64[2]ro bool f64[1] f64[2] bool u8[1] f64[2] f64[2] i64[2]", 0.65),
+     "i64 i64 f64[2]ro f64[2]ro f64[2]ro bool f64[1] f64[2] bool u8[1] f64[2] f64[2] i64[2]", 0.55),
 )
 
 # Kernels compiled in the same process as another because they share a large callee, which each
