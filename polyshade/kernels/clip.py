@@ -76,11 +76,11 @@ def project_vertices_part(part, n_parts, positions, view_projection, width, heig
     This call does vertices [part * k // n_parts, (part + 1) * k // n_parts).
 
     positions: (3k,) float64 world space, vertex v at [3v, 3v + 3); view_projection: (4, 4)
-    world-to-clip. Outputs, flat like positions: screen (4k,)
-    [x_screen, y_screen (pixels, row 0 at the top), z_ndc, 1 / w]; fixed (2k,) int64 the screen
-    position snapped to the sub-pixel grid; outcode (k,) uint8; unions[part] the union of this part's
-    outcodes. Vertices in front of the near plane or outside the guard band get screen = 0
-    and fixed = 0 (never used: their triangles go to the clipper).
+    world-to-clip. Outputs, flat like positions: screen (4k,) [x_screen, y_screen (pixels, row 0 at
+    the top), z_ndc, 1 / w]; fixed (2k,) int64 the screen position snapped to the sub-pixel grid;
+    outcode (k,) uint8; unions[part] the union of this part's outcodes. Vertices in front of the
+    near plane or outside the guard band get screen = 0 and fixed = 0 (never used: their triangles
+    go to the clipper).
 
     Flat arrays, the matrix in scalars and no branch on the outcode: LLVM then knows each vertex's
     values lie a constant stride apart (a (k, 4) array's row length is a run-time value to it) and
@@ -273,6 +273,13 @@ def classify_triangles_part(part, n_parts, positions, view_projection, screen, f
     divisions a drawn face made the bunny's cull-and-clip stage 0.35 ms (30%) slower.
     positions: (k, 3) world space, view_projection (4, 4): facing_det's, for the faces the clipper
     will cut. screen: (k, 4) project_vertices' screen positions (column 2: z_ndc).
+
+    Facing, as OpenGL decides it: for a triangle drawn as it is, from the signed area of its
+    snapped screen corners (exact integers; clockwise in the y-down image = counter-clockwise in
+    NDC = front), the same numbers the edge walker sets up with, so a triangle the snapping makes
+    degenerate is edge-on here too. For a triangle the clipper will cut (a corner in front of the
+    near plane or beyond the guard band, where there is no screen position), from the clip-space
+    determinant (facing_det), exact even across the eye's plane.
 
     emit: write each ST_DRAW face to the draw list (draw_tris, draw_face, draw_facing, draw_rows,
     as build_draw_list_part writes it, from index part_draw_start(part, ...) on, in file order)

@@ -391,6 +391,9 @@ def raster_rows(row_lo, row_hi, bin_tris, bin_lo, bin_hi, screen, fixed, extra_s
                         d2 = b_dx
                         dz = dz_dx
                         diw = dw_dx
+                        # Rows and columns unsigned, in this loop and the others over a span's pixels:
+                        # LLVM does not carry i0 >= 0 into the loop, and wraps every access otherwise
+                        # (kernels/indexing.py).
                         depth_row = unsigned(row - band_row0)
                         rgb_row = unsigned(row)
                         for i in range(i0, i1):
