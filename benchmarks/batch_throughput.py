@@ -26,7 +26,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from .common import provenance
+from .common import child_env, provenance
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 RESULT = REPO_ROOT / "benchmarks" / "results" / "batch_throughput.md"
@@ -48,7 +48,7 @@ def one_run(meshes, out, workers, size):
     command = [sys.executable, "-m", "polyshade", "batch", str(meshes), "--out", str(out), "--force",
                "--size", size, "--workers", str(workers), "--no-progress"]
     started = time.perf_counter()
-    done = subprocess.run(command, capture_output=True, text=True)
+    done = subprocess.run(command, capture_output=True, text=True, env=child_env())
     wall = time.perf_counter() - started
     if done.returncode != 0:
         raise SystemExit(f"batch failed ({done.returncode}): {done.stderr.strip()}")

@@ -61,6 +61,23 @@ def _git_revision():
         return "unknown"
 
 
+def child_env(**overrides):
+    """os.environ for a child process that must run the polyshade this process measures.
+
+    A console script or `python -m polyshade` would otherwise import whichever polyshade its
+    interpreter has installed: run from a work tree or a worktree of another commit, the children
+    would time other code than the provenance names. The measured package's folder goes first on
+    PYTHONPATH, as polyshade.precompile does for its compile helper.
+    """
+    import polyshade
+
+    env = dict(os.environ)
+    root = str(Path(polyshade.__file__).resolve().parents[1])
+    env["PYTHONPATH"] = os.pathsep.join(p for p in (root, env.get("PYTHONPATH")) if p)
+    env.update(overrides)
+    return env
+
+
 _PROVENANCE = None
 
 

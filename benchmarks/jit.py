@@ -11,7 +11,6 @@ times, in turn; reported is the run whose cold process took the median wall time
 the mesh preparation, each mode's first frame and its second), and the range of all of them.
 """
 import json
-import os
 import subprocess
 import sys
 import tempfile
@@ -43,7 +42,7 @@ print("JSON" + json.dumps(out))
 
 
 def _child(cache_dir, threads, compile_jobs=None):
-    env = dict(os.environ, NUMBA_CACHE_DIR=cache_dir)
+    env = common.child_env(NUMBA_CACHE_DIR=cache_dir)
     env.pop("POLYSHADE_COMPILE_JOBS", None)
     if compile_jobs is not None:
         env["POLYSHADE_COMPILE_JOBS"] = str(compile_jobs)

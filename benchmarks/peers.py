@@ -440,7 +440,7 @@ def run(cfg, threads=common.DEFAULT_THREADS):
             out = os.path.join(tmp, "rows.json")
             with open(spec, "w") as f:
                 json.dump({"scenes": cfg.peer_thread_scenes, "repeats": cfg.peer_repeats}, f)
-            env = dict(os.environ, LP_NUM_THREADS="1")
+            env = common.child_env(LP_NUM_THREADS="1")
             proc = subprocess.run([sys.executable, "-m", "benchmarks.peers", "--child", spec, out, "--threads", "1"],
                                   cwd=common.REPO_ROOT, env=env, capture_output=True, text=True)
             sys.stdout.write(proc.stdout)

@@ -16,7 +16,6 @@ The console script next to the running Python is used when there is one (what `p
 makes), else `python -m polyshade`.
 """
 import os
-import shutil
 import subprocess
 import sys
 import tempfile
@@ -50,7 +49,7 @@ def _command():
 def _run(argv):
     """(wall seconds, max RSS in MB, stdout) of one process; RuntimeError when it fails."""
     t0 = time.perf_counter()
-    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=common.child_env())
     _, status, usage = os.wait4(proc.pid, 0)
     wall = time.perf_counter() - t0
     proc.returncode = os.waitstatus_to_exitcode(status)

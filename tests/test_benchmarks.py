@@ -141,3 +141,24 @@ def test_jit_reports_the_median_cold_process_and_the_range(monkeypatch):
     assert "| whole process (wall) | 10.00 | - | 0.60 | - | 13.00 |" in table
     assert "| mesh normals (on an empty cache: compiling every kernel) | 9.60 | - | 0.20 | - | 12.60 |" in table
     assert "| whole process, all 3 runs (wall) | 9.00-11.00 | - | 0.50-0.70 | - | 12.00-14.00 |" in table
+
+
+def test_child_processes_import_the_polyshade_being_measured(tmp_path, monkeypatch):
+    # A child would otherwise import whichever polyshade its interpreter finds first (a stale
+    # installed copy was once timed in place of the work tree). Here a decoy comes first.
+    decoy = tmp_path / "decoy" / "polyshade"
+    decoy.mkdir(parents=True)
+    (decoy / "__init__.py").write_text("")
+    monkeypatch.setenv("PYTHONPATH", str(decoy.parent))
+    sys.path.insert(0, str(REPO_ROOT))
+    try:
+        from benchmarks.common import child_env
+    finally:
+        sys.path.remove(str(REPO_ROOT))
+    import polyshade
+
+    code = "import polyshade, sys; sys.stdout.write(polyshade.__file__)"
+    seen = [subprocess.run([sys.executable, "-c", code], cwd=tmp_path, env=env, capture_output=True, text=True,
+                           timeout=60, check=True).stdout for env in (None, child_env())]
+    assert Path(seen[0]).resolve() == (decoy / "__init__.py").resolve()  # the decoy is in the way
+    assert Path(seen[1]).resolve() == Path(polyshade.__file__).resolve()
