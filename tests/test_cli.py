@@ -9,6 +9,7 @@ import os
 import shutil
 import subprocess
 import sys
+import textwrap
 import traceback
 from pathlib import Path
 
@@ -640,7 +641,7 @@ def test_cache_is_warm_after_a_render():
     assert polyshade.kernels.cache_is_warm()
 
 
-def test_the_console_script_freezes_the_collector_after_the_command(monkeypatch):
+def test_the_console_script_runs_without_the_collector_and_freezes_it_after_the_command(monkeypatch):
     # run() is the installed entry point (pyproject's [project.scripts]); main() stays as it was.
     import gc
     import tomllib
@@ -649,13 +650,72 @@ def test_the_console_script_freezes_the_collector_after_the_command(monkeypatch)
 
     scripts = tomllib.loads((REPO / "pyproject.toml").read_text())["project"]["scripts"]
     assert scripts["polyshade"] == "polyshade.cli:run"
-    monkeypatch.setattr(cli, "main", lambda: sys.exit(3))
+    collector_on = []
+
+    def command():
+        collector_on.append(gc.isenabled())
+        sys.exit(3)
+
+    monkeypatch.setattr(cli, "main", command)
     gc.collect()
-    assert gc.get_freeze_count() == 0
+    assert gc.get_freeze_count() == 0 and gc.isenabled()
     try:
         with pytest.raises(SystemExit) as exited:
             cli.run()
         assert exited.value.code == 3
+        assert collector_on == [False]
         assert gc.get_freeze_count() > 0
     finally:
         gc.unfreeze()
+        gc.enable()
+
+
+def test_resume_garbage_collection_turns_the_collector_back_on_only_after_run_turned_it_off():
+    import gc
+
+    from polyshade.cli._common import resume_garbage_collection
+
+    assert gc.isenabled()
+    frozen = gc.get_freeze_count()
+    resume_garbage_collection()  # in-process callers keep their collector: nothing frozen
+    assert gc.isenabled() and gc.get_freeze_count() == frozen
+    gc.disable()  # as run() leaves it
+    try:
+        resume_garbage_collection()
+        assert gc.isenabled()
+        assert gc.get_freeze_count() > frozen  # the start-up objects are not walked again
+    finally:
+        gc.unfreeze()
+        gc.enable()
+
+
+@pytest.mark.parametrize("command", ["batch", "turntable"])
+def test_commands_that_go_on_working_turn_the_collector_back_on(tmp_path, command):
+    code = textwrap.dedent("""
+        import gc, sys
+        import polyshade.cli._common as common
+        seen = []
+        original = common.resume_garbage_collection
+        def spy():
+            seen.append(gc.isenabled())
+            original()
+            seen.append(gc.isenabled())
+        import polyshade.cli  # its package binds the names batch and turntable to the commands
+        for name in ("polyshade.cli.batch", "polyshade.cli.turntable"):
+            sys.modules[name].resume_garbage_collection = spy
+        from polyshade.cli import run
+        sys.argv = ["polyshade"] + sys.argv[1:]
+        try:
+            run()
+        finally:
+            print(seen)
+        """)
+    meshes = tmp_path / "in"
+    meshes.mkdir()
+    (meshes / "t.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
+    args = {"batch": ["batch", str(meshes), "--out", str(tmp_path / "out"), "--size", "32x24", "--no-progress"],
+            "turntable": ["turntable", str(meshes / "t.obj"), "--frames", "2", "--size", "32x24",
+                          "-o", str(tmp_path / "t.gif")]}[command]
+    proc = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip().splitlines()[-1] == "[False, True]"

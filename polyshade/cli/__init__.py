@@ -51,14 +51,23 @@ main.add_command(explore)
 
 
 def run():
-    """The ``polyshade`` console script and ``python -m polyshade``: main(), then gc.freeze().
+    """The ``polyshade`` console script and ``python -m polyshade``: main() without the cyclic
+    garbage collector, then gc.freeze().
 
-    At exit the interpreter's final garbage collections walk every object still alive, and Numba
-    leaves hundreds of thousands (its type system, registries, compiled-function records): about
-    0.1 s of a warm 0.6 s render, measured. Frozen objects are not walked; they are freed with the
-    process all the same, and atexit handlers still run. Only here, not in main(): a caller that
-    invokes main() in-process (click's CliRunner, a script) keeps its collector as it was.
+    Start-up allocates hundreds of thousands of objects that live as long as the process (Numba's
+    type system, registries, compiled-function records), and the collector walks them again and
+    again while they are made: about 140 collections, one of them a full one, 40 ms of a warm 0.6 s
+    render of a 70k-face mesh (measured with gc.callbacks). A one-shot command makes next to no
+    cyclic garbage (its frames are numpy arrays, freed by reference counting), so the collector stays
+    off; commands that go on working (batch, explore, turntable) turn it back on with the start-up
+    objects frozen (_common.resume_garbage_collection).
+
+    At exit the interpreter's final collections walk every object still alive: about 0.1 s, measured.
+    Frozen objects are not walked; they are freed with the process all the same, and atexit handlers
+    still run. Only here, not in main(): a caller that invokes main() in-process (click's CliRunner,
+    a script) keeps its collector as it was.
     """
+    gc.disable()
     try:
         main()
     finally:

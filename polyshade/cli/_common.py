@@ -6,6 +6,7 @@ stderr, never a traceback. Heavy modules are imported inside the commands so `--
 """
 import contextlib
 import functools
+import gc
 import sys
 
 import click
@@ -26,6 +27,15 @@ def note_first_compile():
 
     if sys.stderr.isatty() and not cache_is_warm():
         report("polyshade: compiling the rendering kernels (first run only, usually under 10 s) ...")
+
+
+def resume_garbage_collection():
+    """For a command that goes on working after its start-up (a batch, a server, many frames): the
+    cyclic collector back on, if run() turned it off, with every object made so far frozen (never
+    walked again). A caller that invoked main() in-process keeps its collector as it was."""
+    if not gc.isenabled():
+        gc.freeze()
+        gc.enable()
 
 
 def fail_cleanly(command):

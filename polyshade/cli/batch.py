@@ -5,7 +5,7 @@ import time
 
 import click
 
-from ._common import MODES, fail_cleanly, report
+from ._common import MODES, fail_cleanly, report, resume_garbage_collection
 
 
 class Progress:
@@ -163,6 +163,7 @@ def batch(input_path, out_dir, scene_file, modes, size, workers, scheduler, sche
     else:
         executor = LocalExecutor(workers)
     bar = Progress(len(items), enabled=None if progress else False)
+    resume_garbage_collection()
     extra = {"input": os.path.abspath(input_path), "scene_file": scene_file and os.path.abspath(scene_file),
              "modes": mode_list, "force": force}
     try:

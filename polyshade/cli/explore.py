@@ -4,7 +4,7 @@ import sys
 
 import click
 
-from ._common import fail_cleanly, note_first_compile, report
+from ._common import fail_cleanly, note_first_compile, report, resume_garbage_collection
 
 
 @click.command()
@@ -42,6 +42,7 @@ def explore(model, host, port, open_browser, threads, verbose):
                f"reach this machine can use the explorer (and make it render)")
     try:
         note_first_compile()
+        resume_garbage_collection()
         server = make_server(Explorer(mesh, threads=threads), host, port, verbose=verbose)
     except OSError as error:
         raise OutputError(f"cannot listen on {host}:{port}: {error.strerror or error}") from None

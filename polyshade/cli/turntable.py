@@ -1,7 +1,7 @@
 """`polyshade turntable`: the mesh turning about the vertical axis, as a .gif or .mp4."""
 import click
 
-from ._common import fail_cleanly, note_first_compile, report
+from ._common import fail_cleanly, note_first_compile, report, resume_garbage_collection
 from .options import scene_from_options, scene_options, threads_option
 
 
@@ -53,6 +53,7 @@ def turntable(model, output, frames, degrees, fps, world_lights, ssaa, threads, 
     check_output(output)
     path, mesh = load_model(model, scene)
     note_first_compile()
+    resume_garbage_collection()
     started = time.perf_counter()
     show = sys.stderr.isatty() if progress is None else progress
     if show:
