@@ -38,8 +38,9 @@ PROBE = textwrap.dedent('''
         return original(self)
     base.BaseContext.refresh = counting_refresh
     values = probe_kernel.squares(5)
+    from numba.core.runtime import rtsys
     print(values.tolist(), len(refreshed), probe_kernel.squares.stats.cache_hits and 1 or 0,
-          probe_kernel.squares.stats.cache_misses and 1 or 0)
+          probe_kernel.squares.stats.cache_misses and 1 or 0, int(rtsys._init))
 ''')
 
 
@@ -50,22 +51,25 @@ def _probe(tmp_path, cache_dir):
     env.pop("NUMBA_DISABLE_JIT", None)
     done = subprocess.run([sys.executable, "-c", PROBE], env=env, capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
-    values, refreshes, hit, miss = done.stdout.strip().rsplit(" ", 3)
-    return values, int(refreshes), int(hit), int(miss)
+    values, refreshes, hit, miss, runtime_compiled = done.stdout.strip().rsplit(" ", 4)
+    return values, int(refreshes), int(hit), int(miss), int(runtime_compiled)
 
 
 @pytest.mark.skipif(os.environ.get("NUMBA_DISABLE_JIT") == "1", reason="needs the JIT")
 def test_a_cached_kernel_loads_without_a_refresh_and_a_miss_still_compiles(tmp_path):
     (tmp_path / "probe_kernel.py").write_text(KERNEL_MODULE)
     cache_dir = tmp_path / "cache"
-    # First process: nothing cached, so it compiles, and Numba's compiler refreshes the contexts.
-    values, refreshes, hit, miss = _probe(tmp_path, cache_dir)
+    # First process: nothing cached, so it compiles, and Numba's compiler refreshes the contexts
+    # and compiles the runtime's own library.
+    values, refreshes, hit, miss, runtime_compiled = _probe(tmp_path, cache_dir)
     assert values == "[0.0, 1.0, 4.0, 9.0, 16.0]"
-    assert (hit, miss) == (0, 1) and refreshes >= 1
-    # Second process: loaded from the cache, with no refresh at all, and the same result.
-    values, refreshes, hit, miss = _probe(tmp_path, cache_dir)
+    assert (hit, miss) == (0, 1) and refreshes >= 1 and runtime_compiled == 1
+    # Second process: loaded from the cache, with no refresh at all, the runtime's C helpers linked
+    # but its library not compiled (_link_runtime_helpers), and the same result: np.empty and the
+    # returned array go through those helpers.
+    values, refreshes, hit, miss, runtime_compiled = _probe(tmp_path, cache_dir)
     assert values == "[0.0, 1.0, 4.0, 9.0, 16.0]"
-    assert (hit, miss) == (1, 0) and refreshes == 0
+    assert (hit, miss) == (1, 0) and refreshes == 0 and runtime_compiled == 0
 
 
 @pytest.mark.skipif(os.environ.get("NUMBA_DISABLE_JIT") == "1", reason="needs the JIT")
@@ -114,8 +118,9 @@ WARM_RENDER = textwrap.dedent('''
     mesh = polyshade.Mesh.from_arrays(vertices, triangles)
     for mode in ("gouraud", "phong"):
         polyshade.render(mesh, polyshade.load_scene({"mode": mode, "width": 64, "height": 48}))
+    from numba.core.runtime import rtsys
     print(" ".join(name for name in ("numba.np.linalg", "numba.np.arrayobj", "numba.np.random.generator_core")
-                   if name in sys.modules))
+                   if name in sys.modules) + (" the runtime library compiled" if rtsys._init else ""))
 ''')
 
 
