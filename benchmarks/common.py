@@ -68,10 +68,15 @@ def child_env(**overrides):
     interpreter has installed: run from a work tree or a worktree of another commit, the children
     would time other code than the provenance names. The measured package's folder goes first on
     PYTHONPATH, as polyshade.precompile does for its compile helper.
+
+    PYTHONDONTWRITEBYTECODE is dropped: with it, every child compiles polyshade's modules from
+    source (42 ms of a warm bunny render here, 20 alternated runs), where an installed copy has them
+    compiled (`pip install .` writes the .pyc files); so the children write them once and reuse them.
     """
     import polyshade
 
     env = dict(os.environ)
+    env.pop("PYTHONDONTWRITEBYTECODE", None)
     root = str(Path(polyshade.__file__).resolve().parents[1])
     env["PYTHONPATH"] = os.pathsep.join(p for p in (root, env.get("PYTHONPATH")) if p)
     env.update(overrides)
