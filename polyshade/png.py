@@ -13,6 +13,15 @@ shading) into runs of zeros. By default those are compressed with zlib's run-len
 the whole encode took 17 ms instead of 53 ms, for a file of 236 KB instead of 190 KB (+24%; a
 240x240 sphere: 10.8 KB instead of 7.7 KB). 36 ms is 6% of the warm-cache budget for rendering a
 70k-face mesh to a PNG (issue 8); a caller who wants the smaller file passes a compression level.
+
+The filtered bytes are compressed in pieces of PIECE_BYTES, each a raw deflate stream of its own
+that ends on a byte boundary (a sync flush; the last one finishes), on the current threads
+(polyshade.workers; zlib releases the GIL), and joined behind one zlib header, with the Adler-32 of
+the whole combined from the pieces' (zlib's adler32_combine). pigz writes its streams the same way.
+A piece starts without its predecessor's history, which the run-length strategy barely uses (the
+bunny's file: 236,091 bytes in one piece, 234,369 in five). The pieces depend on the image's size
+only, so the bytes do not depend on the thread count. The bunny's 1920x1080 encode, median of 20:
+17.5 ms on one thread, 12.4 ms on two.
 """
 
 import struct
@@ -60,9 +69,55 @@ def encode_png(image: np.ndarray, compression_level: int | None = RUN_LENGTH) ->
             + _chunk(b"IEND", b""))
 
 
+# Bytes of filtered image data a piece (the last piece takes the remainder; an image of less
+# is one piece, compressed on the calling thread).
+PIECE_BYTES = 1 << 20
+_ADLER_BASE = 65521
+
+
 def _deflate(data: np.ndarray, compression_level: int | None) -> bytes:
+    """The zlib stream of `data` (C-contiguous uint8), compressed in pieces (module docstring)."""
+    from .workers import run_parts
+
+    if compression_level is RUN_LENGTH:
+        options = (6, zlib.DEFLATED, -zlib.MAX_WBITS, 9, zlib.Z_RLE)
+    else:
+        options = (compression_level, zlib.DEFLATED, -zlib.MAX_WBITS)
+    flat = data.reshape(-1)
+    n_pieces = max(1, flat.size // PIECE_BYTES)
+    bounds = [p * flat.size // n_pieces for p in range(n_pieces + 1)]
+    streams, adlers = [b""] * n_pieces, [1] * n_pieces
+
+    def compress_piece(piece, _n_parts):
+        chunk = flat[bounds[piece]:bounds[piece + 1]]
+        compressor = zlib.compressobj(*options)
+        last = piece == n_pieces - 1
+        streams[piece] = compressor.compress(chunk) + compressor.flush(zlib.Z_FINISH if last else zlib.Z_SYNC_FLUSH)
+        adlers[piece] = zlib.adler32(chunk)
+
+    run_parts(compress_piece, n_pieces)
+    adler = adlers[0]
+    for piece in range(1, n_pieces):
+        adler = adler32_combine(adler, adlers[piece], bounds[piece + 1] - bounds[piece])
+    return _zlib_header(compression_level) + b"".join(streams) + struct.pack(">I", adler)
+
+
+def _zlib_header(compression_level: int | None) -> bytes:
+    """The two header bytes zlib writes for these options (the level is a hint in them)."""
     if compression_level is RUN_LENGTH:
         compressor = zlib.compressobj(6, zlib.DEFLATED, zlib.MAX_WBITS, 9, zlib.Z_RLE)
     else:
         compressor = zlib.compressobj(compression_level)
-    return compressor.compress(data) + compressor.flush()
+    return compressor.flush()[:2]
+
+
+def adler32_combine(adler1: int, adler2: int, length2: int) -> int:
+    """The Adler-32 of A + B from A's (adler1), B's (adler2) and B's length: zlib's adler32_combine."""
+    rem = length2 % _ADLER_BASE
+    sum1 = adler1 & 0xFFFF
+    sum2 = (rem * sum1) % _ADLER_BASE
+    sum1 += (adler2 & 0xFFFF) + _ADLER_BASE - 1
+    sum2 += (adler1 >> 16) + (adler2 >> 16) + _ADLER_BASE - rem
+    sum1 %= _ADLER_BASE
+    sum2 %= _ADLER_BASE
+    return sum1 | (sum2 << 16)

@@ -102,3 +102,43 @@ def test_writing_a_png_does_not_load_every_pillow_plugin():
             "print(sorted(m for m in sys.modules if m.startswith(('PIL', 'imageio'))))\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]"
+
+
+@settings(max_examples=200, deadline=None)
+@given(first=st.binary(max_size=300), second=st.binary(max_size=300), repeat=st.integers(0, 400))
+def test_adler32_combine_is_zlibs_adler32_of_the_joined_bytes(first, second, repeat):
+    from polyshade.png import adler32_combine
+
+    second = second * repeat  # lengths past the modulus 65521, where the combine's reductions matter
+    assert adler32_combine(zlib.adler32(first), zlib.adler32(second), len(second)) == zlib.adler32(first + second)
+
+
+@settings(max_examples=40, deadline=None)
+@given(image=hnp.arrays(np.uint8, st.tuples(st.integers(1, 40), st.integers(1, 40), st.sampled_from([1, 3, 4]))),
+       piece_bytes=st.integers(1, 700), level=st.sampled_from([None, 0, 1, 9]))
+def test_an_image_compressed_in_many_pieces_decodes_to_its_pixels(image, piece_bytes, level):
+    import polyshade.png as png
+
+    default, png.PIECE_BYTES = png.PIECE_BYTES, piece_bytes  # many pieces, some of a byte or two
+    try:
+        data = encode_png(image, compression_level=level)
+    finally:
+        png.PIECE_BYTES = default
+    np.testing.assert_array_equal(_plain_decode(data).reshape(image.shape), image)  # zlib checks the Adler-32
+    np.testing.assert_array_equal(_decode(data).reshape(image.shape), image)
+
+
+def test_the_bytes_do_not_depend_on_the_thread_count():
+    from polyshade import workers
+    from polyshade.png import PIECE_BYTES
+
+    rng = np.random.default_rng(5)
+    image = np.repeat(rng.integers(0, 256, (700, 1, 3), dtype=np.uint8), 1200, axis=1)  # 2.5 MB: pieces
+    image[::7, ::5] = 17
+    assert image.size > 2 * PIECE_BYTES
+    with workers.threads(1):
+        one = encode_png(image)
+    with workers.threads(2):
+        two = encode_png(image)
+    assert one == two
+    np.testing.assert_array_equal(_decode(one), image)

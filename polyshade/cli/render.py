@@ -53,6 +53,7 @@ def render(model, output, alpha, ssaa, aovs, dump_scene, threads, stats, verbose
     from ..atomic import write_all
     from ..errors import SceneError
     from ..supersample import check_factor, render_filtered, to_output
+    from ..workers import threads as threads_for_encoding
 
     started = time.perf_counter()
     scene = scene_from_options(opts)
@@ -96,13 +97,16 @@ def render(model, output, alpha, ssaa, aovs, dump_scene, threads, stats, verbose
     rendered = time.perf_counter()
     result = to_output(frame, alpha=alpha, float_output=(kind == "float"), srgb=scene.srgb)
     if to_stdout:
-        data = image.encode(result, "stdout.png")
+        with threads_for_encoding(threads):  # the PNG encoder compresses in parallel (polyshade.png)
+            data = image.encode(result, "stdout.png")
         stream = sys.stdout.buffer  # the binary side of stdout (click.get_binary_stream is deprecated)
         stream.write(data)
         stream.flush()
     else:
-        outputs = [(output, image.encode(result, output))]
-        outputs += [(aov_path(output, name), encode_aov(name, frame, aov_path(output, name))) for name in aov_names]
+        with threads_for_encoding(threads):
+            outputs = [(output, image.encode(result, output))]
+            outputs += [(aov_path(output, name), encode_aov(name, frame, aov_path(output, name)))
+                        for name in aov_names]
         write_all(outputs)
     written = time.perf_counter()
 
