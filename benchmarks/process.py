@@ -13,7 +13,8 @@
   --size 3840x2160 --mode phong -o out.png`: mesh, normals, frame buffers and the PNG.
 
 The console script next to the running Python is used when there is one (what `pip install .`
-makes), else `python -m polyshade`.
+makes), else `python -m polyshade`, with the polyshade being measured first on PYTHONPATH and
+.pyc files allowed (benchmarks/common.py, child_env).
 """
 import os
 import subprocess
