@@ -24,6 +24,7 @@ only, so the bytes do not depend on the thread count. The bunny's 1920x1080 enco
 17.5 ms on one thread, 12.4 ms on two.
 """
 
+import functools
 import struct
 import zlib
 
@@ -79,10 +80,7 @@ def _deflate(data: np.ndarray, compression_level: int | None) -> bytes:
     """The zlib stream of `data` (C-contiguous uint8), compressed in pieces (module docstring)."""
     from .workers import run_parts
 
-    if compression_level is RUN_LENGTH:
-        options = (6, zlib.DEFLATED, -zlib.MAX_WBITS, 9, zlib.Z_RLE)
-    else:
-        options = (compression_level, zlib.DEFLATED, -zlib.MAX_WBITS)
+    options = _compressor_options(compression_level, -zlib.MAX_WBITS)  # raw deflate: no header, no trailer
     flat = data.reshape(-1)
     n_pieces = max(1, flat.size // PIECE_BYTES)
     bounds = [p * flat.size // n_pieces for p in range(n_pieces + 1)]
@@ -102,13 +100,17 @@ def _deflate(data: np.ndarray, compression_level: int | None) -> bytes:
     return _zlib_header(compression_level) + b"".join(streams) + struct.pack(">I", adler)
 
 
+def _compressor_options(compression_level: int | None, window_bits: int) -> tuple:
+    """zlib.compressobj's arguments for encode_png's compression_level."""
+    if compression_level is RUN_LENGTH:
+        return (6, zlib.DEFLATED, window_bits, 9, zlib.Z_RLE)
+    return (compression_level, zlib.DEFLATED, window_bits)
+
+
+@functools.lru_cache(maxsize=None)
 def _zlib_header(compression_level: int | None) -> bytes:
     """The two header bytes zlib writes for these options (the level is a hint in them)."""
-    if compression_level is RUN_LENGTH:
-        compressor = zlib.compressobj(6, zlib.DEFLATED, zlib.MAX_WBITS, 9, zlib.Z_RLE)
-    else:
-        compressor = zlib.compressobj(compression_level)
-    return compressor.flush()[:2]
+    return zlib.compressobj(*_compressor_options(compression_level, zlib.MAX_WBITS)).flush()[:2]
 
 
 def adler32_combine(adler1: int, adler2: int, length2: int) -> int:
