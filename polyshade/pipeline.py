@@ -17,7 +17,7 @@ from .kernels import bands
 from .kernels import clip as clip_kernels
 from .kernels.edgewalk import empty_depth_to_inf
 from .kernels.lines import draw_wireframe
-from .kernels.lighting import EVERY_POINT, illuminate_points, material_color, pack_lighting
+from .kernels.lighting import EVERY_POINT, NO_LEVELS, illuminate_points, material_color, pack_lighting
 from .kernels import shade as shade_kernels
 from .scene import resolve_camera
 
@@ -428,13 +428,15 @@ def _render(mesh, scene, aovs, quantized, keep_depth):
     if banded and resolved_in_bands:
         if mode == "flat":
             how = shade_kernels.RESOLVE_TABLE
-            colors = _flat_colors(shading, surface_colors, draw_face, draw_facing, material, lights)
+            colors, colors_8bit = _flat_colors(shading, surface_colors, draw_face, draw_facing, material, lights,
+                                               quantized)
         else:
-            how, colors = shade_kernels.RESOLVE_CONSTANT, material_color(material)
+            how, colors, colors_8bit = shade_kernels.RESOLVE_CONSTANT, material_color(material), NO_LEVELS
         timer.lap("shade")  # the flat colours are the shade stage's work, as they are unbanded
         bands.draw_resolved(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels,
                             extra_channels_back, draw_tris, draw_facing, draw_rows, scene.perspective_correct,
-                            n_bands, n_parts, counters, how, colors, background, quantized, intensity, image)
+                            n_bands, n_parts, counters, how, colors, colors_8bit, background, quantized, intensity,
+                            image)
     elif banded and direct:
         bands.draw_direct(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels,
                           extra_channels_back, draw_tris, draw_facing, draw_rows, scene.perspective_correct,
@@ -455,14 +457,17 @@ def _render(mesh, scene, aovs, quantized, keep_depth):
 
     # 5. shade stage: every pixel written once (already, by the raster stage, for Phong and direct Gouraud).
     if not (direct or banded):
+        colors_8bit = NO_LEVELS
         if mode == "flat":
             how = shade_kernels.RESOLVE_TABLE
-            colors = _flat_colors(shading, surface_colors, draw_face, draw_facing, material, lights)
+            colors, colors_8bit = _flat_colors(shading, surface_colors, draw_face, draw_facing, material, lights,
+                                               quantized)
         elif layout.color >= 0 or mode == "gouraud":
             how, colors = shade_kernels.RESOLVE_COPY, material_color(material)
         else:
             how, colors = shade_kernels.RESOLVE_CONSTANT, material_color(material)
-        shade_kernels.resolve(how, tri_id, gbuf, layout.copy_from, colors, background, quantized, intensity, image)
+        shade_kernels.resolve(how, tri_id, gbuf, layout.copy_from, colors, colors_8bit, background, quantized,
+                              intensity, image)
     if scene.wireframe:
         color = np.asarray(scene.wireframe_color, dtype=np.float64)
         if quantized:
@@ -504,9 +509,10 @@ def _render(mesh, scene, aovs, quantized, keep_depth):
     return Frame(intensity=intensity, _depth=kept, camera=camera, stats=stats, normal=normal)
 
 
-def _flat_colors(shading, surface_colors, draw_face, draw_facing, material, lights):
-    """(T, 3) intensity of each draw triangle: the model at its face's centroid with the face normal
-    (and, with vertex colours, the colour at the centroid: the mean of its corners' colours)."""
+def _flat_colors(shading, surface_colors, draw_face, draw_facing, material, lights, quantized):
+    """(colors, colors_8bit): (T, 3) float64 intensity of each draw triangle, the model at its face's
+    centroid with the face normal (and, with vertex colours, the colour at the centroid: the mean of
+    its corners' colours); (T, 3) uint8, their 8-bit levels when `quantized`, else NO_LEVELS."""
     n_draw = draw_face.shape[0]
     centroids = scratch.take("flat_centroids", (n_draw, 3))
     normals = scratch.take("flat_normals", (n_draw, 3))
@@ -516,9 +522,10 @@ def _flat_colors(shading, surface_colors, draw_face, draw_facing, material, ligh
     if surface_colors.shape[0] > 1:
         surface_colors = _readonly(face_colors)
     colors = scratch.take("flat_colors", (n_draw, 3))
+    colors_8bit = scratch.take("flat_colors_8bit", (n_draw, 3), np.uint8) if quantized else NO_LEVELS
     illuminate_points(_readonly(centroids), _readonly(normals), surface_colors, False, material, lights, False,
-                      EVERY_POINT, colors)
-    return colors
+                      EVERY_POINT, colors, colors_8bit)
+    return colors, colors_8bit
 
 
 def render(mesh, scene, *, alpha=False, float_output=False, threads=None):

@@ -247,3 +247,23 @@ def test_illuminate_points_gives_illuminate_bits(flip, clamp):
             if clamp:
                 expected = np.minimum(np.maximum(expected, 0.0), 1.0)
             assert np.array_equal(out[i], expected), i
+
+
+def test_illuminate_points_writes_the_8_bit_levels_of_what_it_lights():
+    # Flat frames into 8 bits look their faces' levels up in this table rather than quantising every pixel.
+    from polyshade.image import quantize
+
+    scene = _scene(_LIGHT_SETS["mixed"])
+    material, lights = pack_lighting(scene, np.array([0.0, 0.0, 5.0]))
+    rng = np.random.default_rng(9)
+    k = 1000
+    positions, normals, colors = _random_points(rng, k)
+    colors *= 2.5  # levels clamped at both ends as well as in between
+    only = (rng.uniform(size=k) < 0.7).astype(np.uint8)
+    out = np.full((k, 3), -7.0)
+    levels = np.full((k, 3), 99, np.uint8)
+    illuminate_points(positions, normals, colors, False, material, lights, False, only, out, levels)
+    lit = only != 0
+    assert np.array_equal(levels[lit], quantize(out[lit]))
+    assert (levels[~lit] == 99).all()  # left as they were, as out is
+    assert {0, 255} <= set(np.unique(levels[lit])) and len(np.unique(levels[lit])) > 50

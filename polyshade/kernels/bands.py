@@ -192,12 +192,12 @@ def draw_phong(screen, fixed, extra_screen, extra_fixed, channels, channels_back
 
 def draw_resolved(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels,
                   extra_channels_back, draw_tris, draw_facing, draw_rows, perspective, n_bands, n_parts, counters, how,
-                  colors, background, quantized, out, out_8bit):
+                  colors, colors_8bit, background, quantized, out, out_8bit):
     """The raster and shade stages of a frame without channels (none, flat) whose depth is not kept:
     each of n_bands bands (rows_per_band) is drawn (edgewalk.raster_rows) into a depth buffer and
     triangle ids of its part's, in the cache, and resolved from them right away (shade.resolve_band
-    on the band's rows), in n_parts parts on the current threads. how, colors, background,
-    quantized, out, out_8bit: as shade.resolve()'s; the channels have none (C = 0).
+    on the band's rows), in n_parts parts on the current threads. how, colors, colors_8bit,
+    background, quantized, out, out_8bit: as shade.resolve()'s; the channels have none (C = 0).
     Other arguments as rasterize's.
     """
     height, width = (out_8bit if quantized else out).shape[:2]
@@ -208,7 +208,8 @@ def draw_resolved(screen, fixed, extra_screen, extra_fixed, channels, channels_b
     gbufs = scratch.take("band_gbufs", (n_buffers, band_rows, 0, width))
     _draw(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels, extra_channels_back,
           draw_tris, None, draw_facing, draw_rows, perspective, False, n_bands, n_parts, height, width, depths,
-          tri_ids, counters, gbufs, True, False, out_8bit, background, None, None, (how, colors, quantized, out))
+          tri_ids, counters, gbufs, True, False, out_8bit, background, None, None,
+          (how, colors, colors_8bit, quantized, out))
 
 
 def draw_direct(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels,
@@ -273,9 +274,9 @@ def _draw_part(part, n_parts, bands, band_rows, bin_lo, bin_hi, bin_tris, screen
     (H, 3W) uint8 (image's rows, flat), background: raster_rows'
     direct_rgb, rgb_8bit, background. lighting: None, or phong_rows' arguments normal_at ...
     normal_out (image, (H, W, 3) uint8, is its out_8bit): light each band right after drawing it.
-    resolving: None, or (how, colors, quantized, out), shade.resolve_band's: resolve each band right
-    after drawing it (image is its out_8bit). channel_scratch, span_scratch, work: (n_parts, ...),
-    each part's rows. Other arguments as edgewalk.raster_rows'.
+    resolving: None, or (how, colors, colors_8bit, quantized, out), shade.resolve_band's: resolve
+    each band right after drawing it (image is its out_8bit). channel_scratch, span_scratch, work:
+    (n_parts, ...), each part's rows. Other arguments as edgewalk.raster_rows'.
 
     A Python loop, calling the raster and shade kernels once a band (about 3 us a call, 0.3 ms for
     the 60 bands of a 1080p Phong frame): one kernel calling both compiled 3 s longer on a first
@@ -308,10 +309,10 @@ def _draw_part(part, n_parts, bands, band_rows, bin_lo, bin_hi, bin_tris, screen
                        normal_out, lit_rows)
         elif resolving is not None:
             # The band's rows as views from row 0 (resolve_band's one band of one: all their rows).
-            how, colors, quantized, out = resolving
+            how, colors, colors_8bit, quantized, out = resolving
             rows = row_hi - row_lo
-            resolve_band(0, 1, how, tri_id[:rows], gbuf[:rows], 0, colors, background, quantized, out[row_lo:row_hi],
-                         image[row_lo:row_hi])
+            resolve_band(0, 1, how, tri_id[:rows], gbuf[:rows], 0, colors, colors_8bit, background, quantized,
+                         out[row_lo:row_hi], image[row_lo:row_hi])
 
 
 class _BandQueue:

@@ -34,7 +34,7 @@ import numpy as np
 from .jit import njit
 
 from .indexing import unsigned
-from .shade import quantize_value
+from .quantize import quantize_value
 
 # What a pixel's depth holds until a triangle covers it, in place of the +inf that Frame.depth
 # shows (empty_depth_to_inf makes it so). Its eight bytes are all 0x7F, so that filling a row with

@@ -20,6 +20,7 @@ import math
 import numpy as np
 from .indexing import unsigned
 from .jit import njit
+from .quantize import quantize_level
 
 from ..workers import parts_for, run_parts
 
@@ -327,8 +328,11 @@ MIN_POINTS_PER_PART = 4096
 # illuminate_points' `only` argument meaning "every point".
 EVERY_POINT = np.zeros(0, np.uint8)
 
+# illuminate_points' `out_8bit` argument meaning "no 8-bit levels".
+NO_LEVELS = np.zeros((0, 3), np.uint8)
 
-def illuminate_points(positions, normals, colors, flip, material, lights, clamp, only, out):
+
+def illuminate_points(positions, normals, colors, flip, material, lights, clamp, only, out, out_8bit=NO_LEVELS):
     """Light many points: out[i] = illuminate(positions[i], normals[i] * (-1 if flip else 1), colors[i]),
     the same bits, through illuminate_columns.
 
@@ -336,24 +340,26 @@ def illuminate_points(positions, normals, colors, flip, material, lights, clamp,
     colour per point, or (1, 3): the same colour for every point. flip: light the other side
     (two-sided lighting of back faces). clamp: clamp each channel to [0, 1] (Gouraud's vertex
     intensities, SPEC). only: (k,) uint8, light just the points where it is nonzero (out is left
-    as it was elsewhere), or EVERY_POINT. out: (k, 3) float64, written.
+    as it was elsewhere), or EVERY_POINT. out: (k, 3) float64, written. out_8bit: (k, 3) uint8, also
+    written with SPEC's 8-bit level of each value of out (quantize.quantize_value), or NO_LEVELS.
     """
     n_parts = parts_for(positions.shape[0], MIN_POINTS_PER_PART)
     work = np.empty((n_parts, W_ROWS * COLUMNS))
     picked = np.empty((n_parts, COLUMNS), np.int64)
     run_parts(illuminate_points_part, n_parts, positions, normals, colors, flip, material, lights, clamp, only, out,
-              work, picked)
+              out_8bit, work, picked)
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def illuminate_points_part(part, n_parts, positions, normals, colors, flip, material, lights, clamp, only, out, work,
-                           picked):
+def illuminate_points_part(part, n_parts, positions, normals, colors, flip, material, lights, clamp, only, out,
+                           out_8bit, work, picked):
     """illuminate_points() for points [part * k // n_parts, (part + 1) * k // n_parts), COLUMNS at a
     time. work: (n_parts, W_ROWS * COLUMNS) float64, picked: (n_parts, COLUMNS) int64: each part's
     rows, overwritten."""
     sign = -1.0 if flip else 1.0
     color_step = 1 if colors.shape[0] > 1 else 0  # 0: one colour row shared by every point
     every = only.shape[0] == 0
+    levels = out_8bit.shape[0] > 0
     k = positions.shape[0]
     own = work[part]
     chosen = picked[part]
@@ -392,3 +398,7 @@ def illuminate_points_part(part, n_parts, positions, normals, colors, flip, mate
             out[p, 0] = r
             out[p, 1] = g
             out[p, 2] = b
+            if levels:
+                out_8bit[p, 0] = np.uint8(quantize_level(r))
+                out_8bit[p, 1] = np.uint8(quantize_level(g))
+                out_8bit[p, 2] = np.uint8(quantize_level(b))

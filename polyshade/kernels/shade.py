@@ -13,6 +13,7 @@ from .indexing import unsigned
 from .jit import njit
 
 from ..workers import parts_for, run_parts
+from .quantize import quantize_level, quantize_value
 from .lighting import (COLUMNS, W_CB, W_CG, W_CR, W_NX, W_NY, W_NZ, W_PX, W_PY, W_PZ, W_R, W_G, W_B, W_ROWS,
                        illuminate_columns)
 
@@ -26,17 +27,7 @@ RESOLVE_TABLE = 1      # flat: one colour per draw triangle
 RESOLVE_COPY = 2       # gouraud: the interpolated intensities in the G-buffer
 
 
-@njit(cache=True)
-def quantize_value(value):
-    """SPEC's output rule for one value: floor(clamp(I, 0, 1) * 255 + 0.5); NaN gives 0."""
-    if not value > 0.0:
-        return np.uint8(0)
-    if value >= 1.0:
-        return np.uint8(255)
-    return np.uint8(math.floor(value * 255.0 + 0.5))
-
-
-def resolve(how, tri_id, gbuf, copy_from, colors, background, quantized, out, out_8bit):
+def resolve(how, tri_id, gbuf, copy_from, colors, colors_8bit, background, quantized, out, out_8bit):
     """Write every pixel's linear RGB intensity once, for every mode but Phong (phong_rows): the
     background, or the visible surface's colour; a band of rows per current thread (polyshade.workers).
 
@@ -44,12 +35,15 @@ def resolve(how, tri_id, gbuf, copy_from, colors, background, quantized, out, ou
     channels of the visible surface, one row of W values per channel (planar, so that a run of
     pixels reads each channel at unit stride); copy_from: the first of the three channels holding
     the RGB to copy. colors: (T, 3) per draw triangle for RESOLVE_TABLE; row 0 is the material
-    colour otherwise. background: (3,).
+    colour otherwise. colors_8bit: (T, 3) uint8, the 8-bit levels of colors (quantize_value) for
+    RESOLVE_TABLE into 8 bits, looked up rather than quantised again at every pixel (a 3840x2160
+    flat frame's resolve took three times the none frame's); lighting.NO_LEVELS otherwise.
+    background: (3,).
     quantized: write SPEC's 8-bit values to out_8bit (H, W, 3) uint8 (the finished framebuffer, no
     float image at all); else linear intensities to out (H, W, 3) float64. The other array is unused.
     """
-    run_parts(resolve_band, _n_bands(tri_id), how, tri_id, gbuf, copy_from, colors, background, quantized, out,
-              out_8bit)
+    run_parts(resolve_band, _n_bands(tri_id), how, tri_id, gbuf, copy_from, colors, colors_8bit, background,
+              quantized, out, out_8bit)
 
 
 # Pixels per band at least (polyshade.workers.parts_for): copying a 512x512 frame (0.8 ms) was no
@@ -64,7 +58,8 @@ def _n_bands(tri_id, lit=False):
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def resolve_band(band, n_bands, how, tri_id, gbuf, copy_from, colors, background, quantized, out, out_8bit):
+def resolve_band(band, n_bands, how, tri_id, gbuf, copy_from, colors, colors_8bit, background, quantized, out,
+                 out_8bit):
     """resolve() of every mode but Phong, rows [band * H // n_bands, (band + 1) * H // n_bands)
     (polyshade.workers.run_parts runs the bands). Arguments as resolve()'s."""
     height, width = tri_id.shape
@@ -94,9 +89,9 @@ def resolve_band(band, n_bands, how, tri_id, gbuf, copy_from, colors, background
                     pixels[i, 2] = quantize_value(gbuf[row, copy_from + 2, i])
                 elif how == RESOLVE_TABLE:
                     entry = unsigned(t)  # t >= 0 here: no wrap-around (kernels/indexing.py)
-                    pixels[i, 0] = quantize_value(colors[entry, 0])
-                    pixels[i, 1] = quantize_value(colors[entry, 1])
-                    pixels[i, 2] = quantize_value(colors[entry, 2])
+                    pixels[i, 0] = colors_8bit[entry, 0]
+                    pixels[i, 1] = colors_8bit[entry, 1]
+                    pixels[i, 2] = colors_8bit[entry, 2]
                 else:
                     pixels[i, 0] = c0
                     pixels[i, 1] = c1
@@ -151,13 +146,16 @@ def phong_rows(row_lo, row_hi, tri_id, gbuf, band_row0, normal_at, position_at, 
     bg2 = quantize_value(background[2])
     for row in range(row_lo, row_hi):
         grow = row - band_row0
+        row_ids = tri_id[grow]  # a view indexed from 0: the scans below have no negative-index fix-ups
         i = 0
         while i < width:
-            if tri_id[grow, i] < 0:
+            # (i counts up from 0, which LLVM cannot see through these loops: unsigned() drops the
+            # negative-index fix-up of each read.)
+            if row_ids[unsigned(i)] < 0:
                 # A run of background pixels, written through views (no negative-index fix-ups) with
                 # the background quantised once.
                 start = i
-                while i < width and tri_id[grow, i] < 0:
+                while i < width and row_ids[unsigned(i)] < 0:
                     i += 1
                 if quantized:
                     pixels = out_8bit[row, start:i]
@@ -179,12 +177,13 @@ def phong_rows(row_lo, row_hi, tri_id, gbuf, band_row0, normal_at, position_at, 
                         normals[j, 2] = 0.0
                 continue
             start = i
-            while i < width and i - start < n and tri_id[grow, i] >= 0:
+            end = min(width, start + n)
+            while i < end and row_ids[unsigned(i)] >= 0:
                 i += 1
             m = i - start
             # The run's channels as views indexed from 0: with indices LLVM knows are not negative,
             # the copies and the normalisation have no negative-index fix-ups and vectorise.
-            ids = tri_id[grow, start:i]
+            ids = row_ids[start:i]
             # surface_normal() of each pixel: the renormalised normal ...
             if normal_at >= 0:
                 gx = gbuf[grow, normal_at, start:i]
@@ -242,11 +241,16 @@ def phong_rows(row_lo, row_hi, tri_id, gbuf, band_row0, normal_at, position_at, 
                     own[W_CB * n + j] = colors[0, 2]
             illuminate_columns(own, m, material, lights)
             if quantized:
+                # The levels in a SIMD loop (quantize_level), then stored as bytes.
+                for j in range(m):
+                    own[W_R * n + j] = quantize_level(own[W_R * n + j])
+                    own[W_G * n + j] = quantize_level(own[W_G * n + j])
+                    own[W_B * n + j] = quantize_level(own[W_B * n + j])
                 pixels = out_8bit[row, start:i]
                 for j in range(m):
-                    pixels[j, 0] = quantize_value(own[W_R * n + j])
-                    pixels[j, 1] = quantize_value(own[W_G * n + j])
-                    pixels[j, 2] = quantize_value(own[W_B * n + j])
+                    pixels[j, 0] = np.uint8(own[W_R * n + j])
+                    pixels[j, 1] = np.uint8(own[W_G * n + j])
+                    pixels[j, 2] = np.uint8(own[W_B * n + j])
             else:
                 values = out[row, start:i]
                 for j in range(m):
