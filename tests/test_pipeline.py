@@ -215,9 +215,16 @@ def test_wireframe_shows_visible_edges_and_hides_hidden_ones():
     assert near(row, middle[0]) and near(row, middle[-1])
 
 
+# Two lights and full ambient: intensities above 1 (the highlight saturates), which the 8-bit
+# paths clamp where they quantise (flat: once a face, in its colour table).
+_SATURATING = {"ambient": [1.0, 1.0, 1.0],
+               "lights": [{"type": "directional", "direction": [0.3, 0.4, 1.0], "color": [1.0, 1.0, 1.0]},
+                          {"type": "point", "position": [0.5, 0.5, 2.0], "color": [1.0, 0.9, 0.8]}]}
+
+
 @pytest.mark.parametrize("mode", MODES)
 @pytest.mark.parametrize("extra", [{}, {"wireframe": True, "wireframe_color": [0.2, 0.9, 0.4]},
-                                   {"cull": "none", "background": [0.1, 0.2, 0.3]}])
+                                   {"cull": "none", "background": [0.1, 0.2, 0.3]}, _SATURATING])
 def test_uint8_framebuffer_equals_quantised_intensity(sphere, mode, extra):
     from polyshade.image import quantize
 
@@ -227,6 +234,8 @@ def test_uint8_framebuffer_equals_quantised_intensity(sphere, mode, extra):
     assert direct.intensity is None and direct.image.dtype == np.uint8
     assert np.array_equal(direct.image, quantize(floats.intensity))
     assert np.array_equal(direct.coverage, floats.coverage)
+    if extra is _SATURATING and mode != "none":
+        assert (direct.image == 255).any()  # the case this scene is here for
 
 
 def test_threads_apply_to_one_frame_only(sphere):
