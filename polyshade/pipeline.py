@@ -426,12 +426,8 @@ def _render(mesh, scene, aovs, quantized, keep_depth):
     background = np.asarray(scene.background, dtype=np.float64)
     normal = scratch.take_output("normal", (height, width, 3)) if "normal" in aovs else None
     if banded and resolved_in_bands:
-        if mode == "flat":
-            how = shade_kernels.RESOLVE_TABLE
-            colors, colors_8bit = _flat_colors(shading, surface_colors, draw_face, draw_facing, material, lights,
-                                               quantized)
-        else:
-            how, colors, colors_8bit = shade_kernels.RESOLVE_CONSTANT, material_color(material), NO_LEVELS
+        how, colors, colors_8bit = _resolve_colors(mode, layout, shading, surface_colors, draw_face, draw_facing,
+                                                   material, lights, quantized)
         timer.lap("shade")  # the flat colours are the shade stage's work, as they are unbanded
         bands.draw_resolved(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels,
                             extra_channels_back, draw_tris, draw_facing, draw_rows, scene.perspective_correct,
@@ -457,15 +453,8 @@ def _render(mesh, scene, aovs, quantized, keep_depth):
 
     # 5. shade stage: every pixel written once (already, by the raster stage, for Phong and direct Gouraud).
     if not (direct or banded):
-        colors_8bit = NO_LEVELS
-        if mode == "flat":
-            how = shade_kernels.RESOLVE_TABLE
-            colors, colors_8bit = _flat_colors(shading, surface_colors, draw_face, draw_facing, material, lights,
-                                               quantized)
-        elif layout.color >= 0 or mode == "gouraud":
-            how, colors = shade_kernels.RESOLVE_COPY, material_color(material)
-        else:
-            how, colors = shade_kernels.RESOLVE_CONSTANT, material_color(material)
+        how, colors, colors_8bit = _resolve_colors(mode, layout, shading, surface_colors, draw_face, draw_facing,
+                                                   material, lights, quantized)
         shade_kernels.resolve(how, tri_id, gbuf, layout.copy_from, colors, colors_8bit, background, quantized,
                               intensity, image)
     if scene.wireframe:
@@ -507,6 +496,17 @@ def _render(mesh, scene, aovs, quantized, keep_depth):
     if quantized:
         return Frame(intensity=None, _depth=kept, camera=camera, stats=stats, normal=normal, image=image)
     return Frame(intensity=intensity, _depth=kept, camera=camera, stats=stats, normal=normal)
+
+
+def _resolve_colors(mode, layout, shading, surface_colors, draw_face, draw_facing, material, lights, quantized):
+    """(how, colors, colors_8bit): shade.resolve's arguments for a frame of `mode` (flat: its faces'
+    colours, _flat_colors; Gouraud, or vertex colours: the interpolated copy; none: the material)."""
+    if mode == "flat":
+        return (shade_kernels.RESOLVE_TABLE,
+                *_flat_colors(shading, surface_colors, draw_face, draw_facing, material, lights, quantized))
+    if layout.color >= 0 or mode == "gouraud":
+        return shade_kernels.RESOLVE_COPY, material_color(material), NO_LEVELS
+    return shade_kernels.RESOLVE_CONSTANT, material_color(material), NO_LEVELS
 
 
 def _flat_colors(shading, surface_colors, draw_face, draw_facing, material, lights, quantized):
