@@ -158,6 +158,14 @@ def clip_position(positions, view_projection, v):
 
 
 @njit(cache=True)
+def y_ranks(ya, yb, yc):
+    """Each corner's place (0, 1, 2) in the stable sort of a triangle's corners by y (ties keep
+    corner order), from comparisons alone: the draw list stores corner k at its place, without a
+    branch. (int(): without JIT the comparisons are numpy bools, whose sum is their `or`.)"""
+    return int(yb < ya) + int(yc < ya), int(ya <= yb) + int(yc < yb), int(ya <= yc) + int(yb <= yc)
+
+
+@njit(cache=True)
 def facing_det(positions, view_projection, a, b, c):
     """det[[x, y, w]] of three vertices in clip space (clip_position): > 0 front-facing
     (counter-clockwise in NDC).
@@ -366,9 +374,10 @@ def classify_triangles_part(part, n_parts, positions, view_projection, screen, f
                             n_back_drawn += 1
                         if emit:
                             # build_draw_list_part's entry: the corners sorted by y, without a branch.
-                            out_tris[slot, int(yb < ya) + int(yc < ya)] = a
-                            out_tris[slot, int(ya <= yb) + int(yc < yb)] = b
-                            out_tris[slot, int(ya <= yc) + int(yb <= yc)] = c
+                            rank_a, rank_b, rank_c = y_ranks(ya, yb, yc)
+                            out_tris[slot, rank_a] = a
+                            out_tris[slot, rank_b] = b
+                            out_tris[slot, rank_c] = c
                             out_face[slot] = first + f
                             out_facing[slot] = face_facing
                             out_rows[slot, 0] = row0
@@ -667,11 +676,11 @@ def build_draw_list_part(part, n_parts, n_chunks, slot_start, clip_start, chunk_
                 ya = fixed[a, 1]
                 yb = fixed[b, 1]
                 yc = fixed[c, 1]
-                # Each corner's place in the stable sort by y, stored there: no branch to mispredict.
-                # (int(): without JIT the comparisons are numpy bools, whose sum is their `or`.)
-                out_tris[slot, int(yb < ya) + int(yc < ya)] = a
-                out_tris[slot, int(ya <= yb) + int(yc < yb)] = b
-                out_tris[slot, int(ya <= yc) + int(yb <= yc)] = c
+                # Each corner stored at its place in the stable sort by y: no branch to mispredict.
+                rank_a, rank_b, rank_c = y_ranks(ya, yb, yc)
+                out_tris[slot, rank_a] = a
+                out_tris[slot, rank_b] = b
+                out_tris[slot, rank_c] = c
                 out_face[slot] = first + i
                 out_facing[slot] = face_facing[i]
                 out_rows[slot, 0] = rows[i, 0]
