@@ -25,6 +25,14 @@ def _unit(v, what):
     return v / n
 
 
+def _cross(a, b):
+    """a x b of two (3,) float64 arrays: np.cross's products and differences, in the same order (the
+    same bits), without its axis handling, which took 19 us a call here, 40 us of every frame's set-up."""
+    a0, a1, a2 = a.tolist()
+    b0, b1, b2 = b.tolist()
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
+
+
 def look_at(eye, target, up):
     """World-to-eye matrix (4, 4) float64 of a camera at `eye` looking at `target` (gluLookAt).
 
@@ -32,8 +40,8 @@ def look_at(eye, target, up):
     """
     eye = np.asarray(eye, dtype=np.float64)
     forward = _unit(np.asarray(target, dtype=np.float64) - eye, "eye - target")
-    side = _unit(np.cross(forward, np.asarray(up, dtype=np.float64)), "up x view direction")
-    true_up = np.cross(side, forward)
+    side = _unit(_cross(forward, np.asarray(up, dtype=np.float64)), "up x view direction")
+    true_up = _cross(side, forward)
     view = np.eye(4)
     view[0, :3], view[1, :3], view[2, :3] = side, true_up, -forward
     view[:3, 3] = -view[:3, :3] @ eye
