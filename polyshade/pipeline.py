@@ -308,7 +308,7 @@ def _render(mesh, scene, aovs, quantized, keep_depth):
     chunk_extent = np.empty((n_chunks, clip_kernels.COUNT_STRIDE))
     # Raster work by rows, to split the rows between threads when each thread draws one band (one
     # thread: not needed; Phong: never, its bands are always the cache-sized ones, taken in turn).
-    # It was 6% of ico7's classification at 1080p (/tmp/p19/rowwork.py, one part, 200 pairs).
+    # It was 6% of ico7's classification at 1080p (the classifier alone, one part, 200 alternated pairs).
     wants_row_work = workers.current_threads() > 1 and mode != "phong"
     chunk_row_work = np.empty((n_chunks, clip_kernels.ROW_BINS if wants_row_work else 0))
     bin_shift = clip_kernels.row_bin_shift(height)
