@@ -162,3 +162,29 @@ def test_child_processes_import_the_polyshade_being_measured(tmp_path, monkeypat
                            timeout=60, check=True).stdout for env in (None, child_env())]
     assert Path(seen[0]).resolve() == (decoy / "__init__.py").resolve()  # the decoy is in the way
     assert Path(seen[1]).resolve() == Path(polyshade.__file__).resolve()
+
+
+def test_thread_loss_writes_its_four_sections(tmp_path):
+    # The standalone diagnosis of the 2-against-1 speed-up, on a scene small enough for CI: every
+    # section written, the numbers in them numbers, and the two thread counts' images identical.
+    out = tmp_path / "thread_loss.md"
+    proc = subprocess.run([sys.executable, "-m", "benchmarks.thread_loss", "--level", "4", "--size", "640x480",
+                           "--frames", "4", "--pairs", "1", "--start-delay", "1.5", "--out", str(out)],
+                          cwd=REPO_ROOT, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    text = out.read_text()
+    for key in PROVENANCE_KEYS:
+        assert f"| {key} |" in text, key
+    for heading in ("## 1. Back to back", "## 2. Two one-thread processes at once", "## 3. Stages",
+                    "## 4. The draw's parts"):
+        assert heading in text, heading
+    assert "Images of 1 and 2 threads identical: yes." in text
+    pair = re.search(r"^\| 1 \| ([0-9.]+) \| ([0-9.]+) \| ([0-9.]+) \| ([0-9.]+) \| \*\*([0-9.]+)x\*\* \| ([0-9.]+)x \|$",
+                     text, re.M)
+    assert pair, text
+    one_median, one_min, two_median, two_min = (float(pair.group(i)) for i in range(1, 5))
+    assert 0 < one_min <= one_median and 0 < two_min <= two_median
+    assert float(pair.group(5)) == pytest.approx(one_median / two_median, abs=0.01)
+    frame_row = re.search(r"^\| frame \| ([0-9.]+) \| ([0-9.]+) \|", text, re.M)
+    assert frame_row and float(frame_row.group(1)) > 0 and float(frame_row.group(2)) > 0
+    assert re.search(r"^\| 1 thread \| calling \| [0-9.]+ \| [0-9.]+ \| [0-9.]+ \|$", text, re.M)
