@@ -74,11 +74,17 @@ def _children(args, threads_each):
     procs = [subprocess.Popen(command + ["--threads", str(n)], cwd=root, env=common.child_env(),
                               stdout=subprocess.PIPE, text=True) for n in threads_each]
     results = []
-    for proc in procs:
-        out, _ = proc.communicate(timeout=600)
-        if proc.returncode:
-            raise SystemExit(f"thread_loss: a child process failed (exit code {proc.returncode})")
-        results.append(json.loads(out.strip().splitlines()[-1]))
+    try:
+        for proc in procs:
+            out, _ = proc.communicate(timeout=600)
+            if proc.returncode:
+                raise SystemExit(f"thread_loss: a child process failed (exit code {proc.returncode})")
+            results.append(json.loads(out.strip().splitlines()[-1]))
+    finally:
+        for proc in procs:  # after a failure, the others are not left running
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
     return results
 
 
