@@ -44,22 +44,18 @@ def _scene_and_mesh(level, mode, width, height):
 
 
 def child(level, mode, width, height, threads, frames, start_at):
-    """Render `frames` frames on `threads` threads (after 3 untimed ones, and after waiting for
-    the clock to reach start_at); print {"frame": [s, ...], "raster": [s, ...]} as JSON."""
-    from polyshade.pipeline import render_frame
-
+    """Time `frames` frames (common.render_timer's) on `threads` threads, after 3 untimed ones and
+    after waiting for the clock to reach start_at; print {"frame": [s, ...], "raster": [s, ...]}
+    as JSON."""
     scene, mesh = _scene_and_mesh(level, mode, width, height)
+    recorder = common.StatsRecorder(common.render_timer(mesh, scene, threads))
     for _ in range(3):
-        render_frame(mesh, scene, threads=threads, output="uint8", keep_depth=False)
+        recorder()
+    recorder.reset()
     while time.time() < start_at:
         time.sleep(0.0005)
-    frame_s, raster_s = [], []
-    for _ in range(frames):
-        t0 = time.perf_counter()
-        frame = render_frame(mesh, scene, threads=threads, output="uint8", keep_depth=False)
-        frame_s.append(time.perf_counter() - t0)
-        raster_s.append(frame.stats["seconds"]["raster"])
-    print(json.dumps({"frame": frame_s, "raster": raster_s}))
+    frame_s, _ = common.time_call(recorder, frames, warmup=0)
+    print(json.dumps({"frame": frame_s, "raster": [st["seconds"]["raster"] for st in recorder.stats]}))
 
 
 def _children(args, threads_each):
@@ -89,7 +85,7 @@ def _children(args, threads_each):
 
 
 def _ms(seconds):
-    return f"{seconds * 1e3:.2f}"
+    return common.fmt_ms(seconds, 2)
 
 
 def back_to_back(args):
@@ -151,34 +147,37 @@ class _Instrumented:
 
 
 def in_process(args):
-    """Sections 3 and 4: stage and draw-part times, one and two threads interleaved."""
+    """Sections 3 and 4: stage and draw-part times, one and two threads interleaved
+    (common.time_interleaved)."""
     import threading
-
-    from polyshade.pipeline import render_frame
 
     scene, mesh = _scene_and_mesh(args.level, args.mode, args.width, args.height)
     main = threading.get_ident()
     stages = {1: [], 2: []}
     parts = {1: [], 2: []}
-    images = {}
     with _Instrumented() as probe:
-        for i in range(args.frames + 3):
-            for threads in (1, 2):
+        def timed(threads):
+            recorder = common.StatsRecorder(common.render_timer(mesh, scene, threads))
+
+            def frame():
                 probe.binning.clear()
                 probe.parts.clear()
-                t0 = time.perf_counter()
-                frame = render_frame(mesh, scene, threads=threads, output="uint8", keep_depth=False)
-                wall = time.perf_counter() - t0
-                images[threads] = frame.image
-                if i < 3:
-                    continue  # warm-up
-                seconds = dict(frame.stats["seconds"])
+                result = recorder()
+                seconds = dict(recorder.stats.pop()["seconds"])
+                wall = sum(seconds.values())  # the stages and "other", the wall time no stage holds
+                other = seconds.pop("other")
                 seconds["(binning, inside raster)"] = sum(probe.binning)
-                seconds["(in no stage)"] = wall - sum(frame.stats["seconds"].values())
+                seconds["(in no stage)"] = other
                 seconds["frame"] = wall
                 stages[threads].append(seconds)
                 parts[threads].append(sorted(probe.parts, key=lambda p: p[0] != main))
-    same = bool(np.array_equal(images[1], images[2]))
+                return result
+            return frame
+
+        _, last = common.time_interleaved({1: timed(1), 2: timed(2)}, args.frames, warmup=3)
+    for threads in (1, 2):
+        del stages[threads][:3], parts[threads][:3]  # the warm-up's
+    same = bool(np.array_equal(last[1].image, last[2].image))
     names = [k for k in stages[1][0] if k != "frame"] + ["frame"]
     stage_rows = []
     for name in names:
