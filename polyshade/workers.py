@@ -4,7 +4,17 @@ A parallel stage is a serial Numba kernel compiled with ``nogil=True`` that take
 ...)`` and touches only its part of the output (a band of rows, a range of faces). ``run_parts``
 calls it for every part, from a small pool of Python threads plus the calling one; the kernels
 release the GIL, so the parts run at the same time. Which rows or faces form a part depends only
-on ``n_parts``, never on which thread ran it, so results do not depend on the thread count.
+on ``n_parts``, never on which thread ran it, so results do not depend on the thread count. Each
+thread takes the next part not yet taken until none is left (run_parts), rather than a fixed
+share: a pool thread that wakes late does fewer parts instead of holding the stage up.
+
+Waiting: this machine is a VM whose idle vCPU halts, and a thread that blocks (on a lock, a
+condition or the GIL) ran again only 0.15-0.45 ms after it was woken, several times a frame. So
+the pool's threads (a _Crew) poll for their next job for a while with the GIL released before they
+block, and so does the calling thread for the pool's last parts (kernels/spin.py); and the pool
+thread that ends a run signals it, and starts a posted part, only while the other thread holds no
+GIL to block on (LINGER_SECONDS). The pool thread's start of a stage's part fell from 0.25-0.44 to
+about 0.05 ms after the post (ico6 at 3840x2160, mode none, two threads).
 
 Why not Numba's ``prange``: Numba compiles a prange loop's body twice (the function's own
 type inference, then the gufunc it outlines the loop into, with an unsigned index, so every helper
@@ -21,13 +31,17 @@ renders running in several threads at once (the explorer's server) each keep the
 
 from __future__ import annotations
 
+import collections
 import contextlib
+import functools
 import os
 import threading
-from concurrent.futures import ThreadPoolExecutor
+import time
+
+import numpy as np
 
 _setting = threading.local()
-_pools: dict[int, ThreadPoolExecutor] = {}
+_pools: dict[int, _Crew] = {}
 _pools_lock = threading.Lock()
 _default = None
 
@@ -72,12 +86,100 @@ def parts_for(n_items: int, min_items_per_part: int) -> int:
     return max(1, min(current_threads(), n_items // max(1, min_items_per_part)))
 
 
-def _pool(n_workers: int) -> ThreadPoolExecutor:
+# How long a pool thread polls for its next part after one, and the calling thread for the pool's
+# last parts, before blocking (kernels/spin.py: a blocked thread here takes 0.15-0.45 ms to run
+# again). Longer than the Python between a frame's stages and than a band of its raster, which is
+# what they wait out; a thread that has nothing to do blocks after that.
+POLL_SECONDS = 0.002
+# How long a pool thread goes on polling once a job is posted, before it asks for the GIL: about
+# the Python the posting thread runs before its own part's kernel releases the GIL. A thread that
+# asks for the GIL while another holds it blocks, and ran again 0.15-0.25 ms later here (the
+# pool thread started a stage's part 0.2-0.25 ms after it was posted, where it had polled).
+LINGER_SECONDS = 40e-6
+_LINE = 8  # int64 counters a 64-byte line apart: two threads' counters never share one
+_NO_SIGNAL = np.zeros(0, np.int64)
+
+
+class _Crew:
+    """n_workers daemon threads, each doing the jobs posted to it, in turn; between jobs a thread
+    polls for the next for POLL_SECONDS (the GIL released), then blocks until one is posted.
+
+    A job that returns an int64 array asks for a signal: its element 0 is incremented once the
+    thread has released the GIL (kernels/spin.py), so that the thread polling it for the job's end
+    does not block on the GIL."""
+
+    def __init__(self, n_workers: int):
+        self._posted = np.zeros(n_workers * _LINE, np.int64)  # [i * _LINE]: jobs posted to thread i
+        self._jobs = [collections.deque() for _ in range(n_workers)]
+        self._ready = [threading.Condition(threading.Lock()) for _ in range(n_workers)]
+        self._next = 0
+        poll_until_changed(self._posted, 0, 0, 0.0)  # the polling kernel loaded (or compiled) before use
+        for i in range(n_workers):
+            threading.Thread(target=self._work, args=(i,), name=f"polyshade-{i}", daemon=True).start()
+
+    def submit(self, job) -> None:
+        """Have the next thread (in turn) call job() once it is done with what it was given before."""
+        i = self._next
+        self._next = (i + 1) % len(self._jobs)
+        with self._ready[i]:
+            self._jobs[i].append(job)
+            self._posted[i * _LINE] += 1
+            self._ready[i].notify()
+
+    def _work(self, i: int) -> None:
+        jobs, ready, slot = self._jobs[i], self._ready[i], i * _LINE
+        seen, owed = 0, _NO_SIGNAL
+        while True:
+            if not jobs:
+                poll_until_changed(self._posted, slot, seen, POLL_SECONDS, LINGER_SECONDS, owed)
+            elif owed.shape[0]:
+                owed[0] += 1
+            owed = _NO_SIGNAL
+            with ready:
+                while not jobs:
+                    ready.wait()
+                job = jobs.popleft()
+                seen = int(self._posted[slot])
+            signal = job()  # _Run.do_parts keeps a kernel's exception for the thread that waits on it
+            if isinstance(signal, np.ndarray):
+                owed = signal
+            del job, signal  # nor keep the frame's arrays alive while idle (scratch.py reuses them once free)
+
+
+def _pool(n_workers: int) -> _Crew:
     with _pools_lock:
         pool = _pools.get(n_workers)
         if pool is None:
-            pool = _pools[n_workers] = ThreadPoolExecutor(max_workers=n_workers, thread_name_prefix="polyshade")
+            pool = _pools[n_workers] = _Crew(n_workers)
         return pool
+
+
+_polls_per_second = None
+
+
+def poll_until_changed(counter, index: int, seen: int, seconds: float, linger_seconds: float = 0.0,
+                       signal=_NO_SIGNAL) -> bool:
+    """Whether counter[index] (int64 array) came to differ from `seen` within about `seconds`, polled
+    with the GIL released, and polling on for linger_seconds once it did; first signal[0] (an int64
+    array, or empty for none) is incremented, with the GIL released too (kernels/spin.py). Without
+    the JIT, no polling (a Python loop would hold the GIL): the counter is looked at once."""
+    global _polls_per_second
+    from numba import config
+
+    if config.DISABLE_JIT:
+        if signal.shape[0]:
+            signal[0] += 1
+        return counter[index] != seen
+    from .kernels.spin import spin_until_changed
+
+    if _polls_per_second is None:  # a poll's length depends on the CPU (PAUSE: 10-140 cycles)
+        probe = np.zeros(1, np.int64)
+        spin_until_changed(probe, 0, 0, 1, 0, _NO_SIGNAL, 0)  # compiled or loaded before timing
+        t0 = time.perf_counter()
+        spin_until_changed(probe, 0, 0, 2000, 0, _NO_SIGNAL, 0)
+        _polls_per_second = 2000 / max(time.perf_counter() - t0, 1e-6)
+    return spin_until_changed(counter, index, seen, int(seconds * _polls_per_second),
+                              int(linger_seconds * _polls_per_second), signal, 0)
 
 
 def _forget_pools_after_fork():
@@ -90,35 +192,113 @@ if hasattr(os, "register_at_fork"):  # POSIX; Windows has no fork
     os.register_at_fork(after_in_child=_forget_pools_after_fork)
 
 
-def _run_range(kernel, parts, n_parts, args):
-    for part in parts:
-        kernel(part, n_parts, *args)
+class PartQueue:
+    """Items 0 .. n - 1, each handed out once, in order, to whichever thread asks first."""
+
+    def __init__(self, n):
+        self.n = n
+        self._next = 0
+        self._lock = threading.Lock()
+
+    def take(self):
+        """The next item not yet taken, or -1 when every one is."""
+        with self._lock:
+            item = self._next
+            if item >= self.n:
+                return -1
+            self._next = item + 1
+            return item
+
+
+class _Run:
+    """One run_parts call's parts, shared by the threads doing them: which part is next, how many are
+    running, the first error. Once a part fails, no more are handed out."""
+
+    def __init__(self, kernel, n_parts, args):
+        self.kernel, self.n_parts, self.args = kernel, n_parts, args
+        self._next = 0
+        self._running = 0
+        self.error = None
+        self._changed = threading.Condition(threading.Lock())
+        self._idle = np.zeros(1, np.int64)  # counts the times no part was running any more
+
+    def do_parts(self, signal_later=False):
+        """Take the next part and run it, until none is left (or one has failed). With signal_later
+        (a pool thread), the count that wait() polls is not incremented here, with the GIL held, but
+        returned, for the pool thread to increment once it has released the GIL (_Crew)."""
+        owed = None
+        while True:
+            with self._changed:
+                if self._next >= self.n_parts or self.error is not None:
+                    return owed
+                part = self._next
+                self._next = part + 1
+                self._running += 1
+            error = None
+            try:
+                self.kernel(part, self.n_parts, *self.args)
+            except BaseException as exc:  # raised again in the calling thread (wait)
+                error = exc
+            with self._changed:
+                self._running -= 1
+                if error is not None and self.error is None:
+                    self.error = error
+                if self._running == 0:
+                    if signal_later:
+                        owed = self._idle
+                    else:
+                        self._idle[0] += 1
+                    self._changed.notify_all()
+            if error is not None:
+                return owed
+
+    def wait(self):
+        """Return when every part taken is done and no part is left to take; raise the first error.
+        A pool thread that has not taken a part by then is not waited for (it will find none). Polls
+        for the last parts for POLL_SECONDS before blocking."""
+        polled = False
+        while True:
+            with self._changed:
+                if not self._running and (self._next >= self.n_parts or self.error is not None):
+                    break
+                if polled:
+                    self._changed.wait()
+                    continue
+                seen = int(self._idle[0])
+            polled = not poll_until_changed(self._idle, 0, seen, POLL_SECONDS)
+        # A pool thread that comes to this run late finds every part taken without looking at these:
+        # let the frame's arrays go now (scratch.py reuses an output buffer once nothing holds it).
+        self.kernel = self.args = None
+        if self.error is not None:
+            raise self.error
 
 
 def run_parts(kernel, n_parts: int, *args) -> None:
     """Call kernel(part, n_parts, *args) for part in range(n_parts), on current_threads() threads.
 
-    Part p runs on thread p % threads (the calling thread takes parts 0, threads, ...; all of them
-    when the pool refuses work during interpreter shutdown). Returns when every part is done; an
-    exception in any part is raised here.
+    The calling thread and min(threads, n_parts) - 1 pool threads each take the next part not yet
+    taken until none is left, so a part may run on any of them, and the call returns once every part
+    is done, without waiting for a pool thread that has taken none: a pool thread that starts late
+    does fewer parts, or none, instead of holding the stage up. A pool thread asleep for a frame's
+    length took 0.15-0.45 ms here to start (medians of 200 hand-offs; 0.2-1.1 ms at the 90th
+    percentile), as long as a 4K frame's whole projection; with parts fixed per thread in advance
+    the calling thread waited that long after its own. The calling thread does every part when the
+    pool's threads cannot be started (interpreter shutdown). An exception in a part is raised here;
+    once one is raised, no further part starts, and the parts already running are waited for.
     """
     n_threads = min(current_threads(), n_parts)
     if n_threads <= 1:
-        _run_range(kernel, range(n_parts), n_parts, args)
+        for part in range(n_parts):
+            kernel(part, n_parts, *args)
         return
-    pool = _pool(n_threads - 1)
-    futures, own = [], [range(0, n_parts, n_threads)]
-    for first in range(1, n_threads):
-        parts = range(first, n_parts, n_threads)
-        try:
-            futures.append(pool.submit(_run_range, kernel, parts, n_parts, args))
-        except RuntimeError:
-            # The pool takes no more work once the interpreter shuts down, while a daemon thread
-            # (the explorer's server) may still be rendering: do those parts here.
-            own.append(parts)
+    run = _Run(kernel, n_parts, args)
     try:
-        for parts in own:
-            _run_range(kernel, parts, n_parts, args)
-    finally:
-        for future in futures:
-            future.result()
+        pool = _pool(n_threads - 1)
+        for _ in range(1, n_threads):
+            pool.submit(functools.partial(run.do_parts, True))
+    except RuntimeError:
+        # No new thread starts once the interpreter shuts down, while a daemon thread (the
+        # explorer's server) may still be rendering: the calling thread takes the parts left.
+        pass
+    run.do_parts()
+    run.wait()

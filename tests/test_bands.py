@@ -130,26 +130,6 @@ def test_phong_rows_is_illuminate_with_surface_normal_at_every_pixel():
                 assert np.array_equal(out[row, i], expected) and np.array_equal(normal_out[row, i], n), (row, i)
 
 
-def test_band_queue_hands_out_every_band_once_across_threads():
-    import threading
-
-    queue = bands._BandQueue(5000)
-    taken = [[] for _ in range(4)]
-
-    def take_all(into):
-        for band in iter(queue.take, -1):
-            into.append(band)
-
-    workers = [threading.Thread(target=take_all, args=(into,)) for into in taken]
-    for worker in workers:
-        worker.start()
-    for worker in workers:
-        worker.join()
-    assert sorted(b for into in taken for b in into) == list(range(5000))
-    assert all(into == sorted(into) for into in taken)  # each part takes them top to bottom
-    assert queue.take() == -1
-
-
 def test_a_part_held_up_leaves_its_bands_to_the_others(sphere, monkeypatch, every_part_split):
     """Bands go to whichever part is free: with the calling thread's part slowed down, the pool's
     part draws most of them, and the frame is the same bits as on one thread."""

@@ -17,7 +17,7 @@ from polyshade import precompile
 PACKAGE_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(polyshade.__file__)))
 
 # The frames PLAN covers: every mode, a mesh made in memory and one read from a file, the default
-# camera (nothing clipped), a frame large enough for Phong's bands to be binned.
+# camera (nothing clipped), a frame large enough for Phong's bands to be binned, one on two threads.
 RENDER_EVERY_MODE = textwrap.dedent('''
     import polyshade
     from polyshade.mesh import Mesh
@@ -29,6 +29,8 @@ RENDER_EVERY_MODE = textwrap.dedent('''
         for mode in ("none", "flat", "gouraud", "phong"):
             for output in ("float", "uint8"):
                 render_frame(mesh, load_scene({"mode": mode, "width": 256, "height": 256}), output=output)
+    # Large enough to be split between two threads, whose pool polls with its own kernel.
+    render_frame(meshes[0], load_scene({"width": 1024, "height": 768, "camera": {"eye": [0, 0, 3]}}), threads=2)
 ''')
 
 

@@ -1,6 +1,7 @@
 """polyshade.workers: parts spread over threads, the per-thread thread count, errors."""
 import os
 import threading
+import time
 
 import numpy as np
 import pytest
@@ -22,9 +23,129 @@ def test_every_part_runs_once_on_at_most_n_threads(n_threads, n_parts):
     assert all(n == n_parts for _, n, _ in seen)
     threads_used = {ident for _, _, ident in seen}
     assert len(threads_used) <= min(n_threads, n_parts)
-    # The calling thread does part 0 (and every n_threads-th after it) itself.
-    caller = threading.get_ident()
-    assert {p for p, _, ident in seen if ident == caller} == set(range(0, n_parts, min(n_threads, n_parts)))
+    if n_threads == 1:
+        assert threads_used == {threading.get_ident()}
+
+
+def _busy_pool_thread(n_workers=1):
+    """Keep the pool thread of a 2-thread run busy until the returned event is set; (event, a list
+    that gets True once the blocking job has finished)."""
+    release, finished = threading.Event(), []
+
+    def block():
+        release.wait(timeout=20)
+        finished.append(True)
+
+    workers._pool(n_workers).submit(block)
+    return release, finished
+
+
+def _drain(n_workers=1):
+    # Returns once the pool thread has done every job posted to it before.
+    done = threading.Event()
+    workers._pool(n_workers).submit(done.set)
+    assert done.wait(timeout=20)
+
+
+def test_a_pool_thread_that_starts_late_is_not_waited_for():
+    # A pool thread that has taken no part when the calling thread has done them all (here: one busy
+    # with an earlier job; in a frame: one still waking up) holds nothing up and runs nothing later.
+    seen, lock = [], threading.Lock()
+    release, finished = _busy_pool_thread()
+    try:
+        with workers.threads(2):
+            workers.run_parts(_record, 4, seen, lock)
+        assert not finished  # returned while the pool thread was still busy
+        assert [(p, ident) for p, _, ident in seen] == [(p, threading.get_ident()) for p in range(4)]
+    finally:
+        release.set()
+    _drain()
+    assert sorted(p for p, _, _ in seen) == [0, 1, 2, 3]  # the late thread found no part left
+
+
+def test_no_part_starts_after_a_part_has_failed():
+    ran = []
+
+    def fail_first(part, n_parts):
+        ran.append(part)
+        if part == 0:
+            raise ValueError("part 0 failed")
+
+    release, _ = _busy_pool_thread()
+    try:
+        with workers.threads(2), pytest.raises(ValueError, match="part 0 failed"):
+            workers.run_parts(fail_first, 10)
+    finally:
+        release.set()
+    _drain()
+    assert ran == [0]
+
+
+def test_a_pool_thread_does_the_jobs_posted_to_it_in_turn():
+    order, lock = [], threading.Lock()
+    release, _ = _busy_pool_thread()
+    for k in range(50):
+        workers._pool(1).submit(lambda k=k: order.append(k))
+    release.set()
+    _drain()
+    assert order == list(range(50))
+
+
+def test_parts_wait_for_a_pool_thread_that_has_taken_one():
+    # The calling thread's wait (polled, then blocking) returns only once the pool thread's part is done.
+    started, finish, done = threading.Event(), threading.Event(), []
+
+    def parts(part, n_parts):
+        if threading.current_thread() is threading.main_thread():
+            assert started.wait(timeout=20)  # the pool thread has taken the other part
+            finish.set()
+        else:
+            started.set()
+            assert finish.wait(timeout=20)
+            time.sleep(0.05)  # longer than the polling: the calling thread blocks, and is woken
+            done.append(part)
+
+    with workers.threads(2):
+        workers.run_parts(parts, 2)
+    assert len(done) == 1
+
+
+@pytest.mark.skipif(os.environ.get("NUMBA_DISABLE_JIT") == "1",
+                    reason="without the JIT nothing polls: poll_until_changed looks at the counter once")
+def test_polling_sees_another_threads_store_and_gives_up_when_there_is_none():
+    counter = np.zeros(16, np.int64)
+    t0 = time.perf_counter()
+    assert not workers.poll_until_changed(counter, 8, 0, 0.01)
+    assert 0.002 < time.perf_counter() - t0 < 5.0  # it polled, about as long as asked, then gave up
+    assert workers.poll_until_changed(counter, 8, 5, 0.01)  # already different: at once
+
+    def store():
+        time.sleep(0.02)
+        counter[8] = 7
+
+    writer = threading.Thread(target=store)
+    writer.start()
+    assert workers.poll_until_changed(counter, 8, 0, 10.0)
+    writer.join()
+    assert counter[8] == 7
+
+
+def test_part_queue_hands_out_every_item_once_across_threads():
+    queue = workers.PartQueue(5000)
+    taken = [[] for _ in range(4)]
+
+    def take_all(into):
+        for item in iter(queue.take, -1):
+            into.append(item)
+
+    threads = [threading.Thread(target=take_all, args=(into,)) for into in taken]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
+    assert sorted(b for into in taken for b in into) == list(range(5000))
+    assert all(into == sorted(into) for into in taken)  # each thread takes them in order
+    assert queue.take() == -1
 
 
 def test_parts_really_run_at_the_same_time():
@@ -84,14 +205,14 @@ def test_kernel_results_do_not_depend_on_the_thread_count(every_part_split):
         assert np.array_equal(outs[0], other)
 
 
-def test_parts_the_pool_refuses_run_in_the_calling_thread(monkeypatch):
-    # At interpreter shutdown ThreadPoolExecutor.submit raises RuntimeError, while a daemon thread
-    # (the explorer's server) may still be rendering.
-    class ClosedPool:
-        def submit(self, *args, **kwargs):
-            raise RuntimeError("cannot schedule new futures after interpreter shutdown")
+def test_parts_run_in_the_calling_thread_when_no_pool_thread_can_start(monkeypatch):
+    # At interpreter shutdown Thread.start raises RuntimeError, while a daemon thread (the
+    # explorer's server) may still be rendering.
+    def no_new_threads(self, *args, **kwargs):
+        raise RuntimeError("can't create new thread at interpreter shutdown")
 
-    monkeypatch.setattr(workers, "_pool", lambda n: ClosedPool())
+    monkeypatch.setattr(workers, "_pools", {})
+    monkeypatch.setattr(threading.Thread, "start", no_new_threads)
     seen, lock = [], threading.Lock()
     with workers.threads(3):
         workers.run_parts(_record, 5, seen, lock)

@@ -23,13 +23,11 @@ and walking the whole draw list once per band would cost more than the pixels, s
 is first binned: each band gets the list of the triangles that reach its rows (a counting sort,
 which keeps the draw order within a band).
 """
-import threading
-
 import numpy as np
 from .jit import njit
 
 from .. import scratch
-from ..workers import current_threads, parts_for, run_parts
+from ..workers import PartQueue, current_threads, parts_for, run_parts
 from .edgewalk import SCRATCH_ROWS, raster_rows
 from .indexing import unsigned
 from .lighting import COLUMNS, W_ROWS
@@ -252,7 +250,7 @@ def _draw(screen, fixed, extra_screen, extra_fixed, channels, channels_back, ext
     channel_scratch = scratch.take("channel_rows", (n_parts, SCRATCH_ROWS, -(-max(n_channels, 1) // 8) * 8))
     span_scratch = scratch.take("span_rows", (n_parts, width + 8))
     work = None if lighting is None else scratch.take("lighting_rows", (n_parts, W_ROWS * COLUMNS))
-    run_parts(_draw_part, n_parts, _BandQueue(n_bands), band_rows, bin_lo, bin_hi, bin_tris, screen, fixed,
+    run_parts(_draw_part, n_parts, PartQueue(n_bands), band_rows, bin_lo, bin_hi, bin_tris, screen, fixed,
               extra_screen, extra_fixed, channels, channels_back, extra_channels, extra_channels_back, draw_tris,
               draw_face, draw_facing, draw_rows, perspective, visibility_pass, depths, tri_ids, counters, gbufs, banded,
               direct, framebuffer_rows, image, background, channel_scratch, span_scratch, lighting, work, resolving)
@@ -262,7 +260,7 @@ def _draw_part(part, n_parts, bands, band_rows, bin_lo, bin_hi, bin_tris, screen
                channels, channels_back, extra_channels, extra_channels_back, draw_tris, draw_face, draw_facing,
                draw_rows, perspective, visibility_pass, depths, tri_ids, counters, gbufs, banded, direct,
                framebuffer_rows, image, background, channel_scratch, span_scratch, lighting, work, resolving):
-    """The bands of the frame that `bands` (a _BandQueue) hands this part, in turn until none is left
+    """The bands of the frame that `bands` (a workers.PartQueue) hands this part, in turn until none is left
     (polyshade.workers.run_parts runs the parts on their threads; the kernels release the GIL).
 
     band_rows: (n_bands + 1,) int64, band b is rows [band_rows[b], band_rows[b + 1]).
@@ -313,24 +311,6 @@ def _draw_part(part, n_parts, bands, band_rows, bin_lo, bin_hi, bin_tris, screen
             rows = row_hi - row_lo
             resolve_band(0, 1, how, tri_id[:rows], gbuf[:rows], 0, colors, colors_8bit, background, quantized,
                          out[row_lo:row_hi], image[row_lo:row_hi])
-
-
-class _BandQueue:
-    """Bands 0 .. n_bands - 1, each handed out once, in order, to whichever part asks first."""
-
-    def __init__(self, n_bands):
-        self.n_bands = n_bands
-        self._next = 0
-        self._lock = threading.Lock()
-
-    def take(self):
-        """The next band not yet taken, or -1 when every band is."""
-        with self._lock:
-            band = self._next
-            if band >= self.n_bands:
-                return -1
-            self._next = band + 1
-            return band
 
 
 # Placeholders for the arguments a frame does not use.
