@@ -333,6 +333,19 @@ def eye_for(kind):
     return SURFACE_EYES["torus"] if kind == "torus" else (0.0, 0.0, 3.0)
 
 
+def _with_polyshade_at_rest(frame):
+    """frame, called once polyshade's pool threads have stopped polling for work: after a frame they
+    poll for 2 ms (polyshade.workers.POLL_SECONDS), a core each, which llvmpipe's frame right after
+    would otherwise start without. The rest costs llvmpipe's timing a few microseconds."""
+    from polyshade import workers
+
+    def at_rest():
+        workers.rest()
+        return frame()
+
+    return at_rest
+
+
 def compare(scenes, threads, repeats):
     """Rows of the side-by-side comparison of `scenes` [(label, kind, arg, mode, w, h)]."""
     from polyshade.image import to_output
@@ -352,7 +365,7 @@ def compare(scenes, threads, repeats):
             gl = GLScene(mgl, ctx, mesh, scene)
             ps = common.StatsRecorder(common.render_timer(mesh, scene, threads))
             fns = {"polyshade": ps, "polyshade_depth": common.render_timer(mesh, scene, threads, keep_depth=True),
-                   "llvmpipe": gl.frame}
+                   "llvmpipe": _with_polyshade_at_rest(gl.frame)}
             for _ in range(2):  # warm-up: JIT / shader variants, first-touch of the buffers
                 for f in fns.values():
                     f()

@@ -126,6 +126,12 @@ class _Crew:
             self._posted[i * _LINE] += 1
             self._ready[i].notify()
 
+    def rest(self) -> None:
+        """Have every thread that polls for a job stop polling and block until one is posted."""
+        for i, ready in enumerate(self._ready):
+            with ready:
+                self._posted[i * _LINE] += 1  # seen by the polling thread, which then finds no job
+
     def _work(self, i: int) -> None:
         jobs, ready, slot = self._jobs[i], self._ready[i], i * _LINE
         seen, owed = 0, _NO_SIGNAL
@@ -144,6 +150,16 @@ class _Crew:
             if isinstance(signal, np.ndarray):
                 owed = signal
             del job, signal  # nor keep the frame's arrays alive while idle (scratch.py reuses them once free)
+
+
+def rest() -> None:
+    """Have the pool threads of every thread count stop polling for work now (they poll for
+    POLL_SECONDS after their last part, a core each) and block until given more: for a program
+    about to time other code that wants every core (the benchmarks' peer renderer)."""
+    with _pools_lock:
+        crews = list(_pools.values())
+    for crew in crews:
+        crew.rest()
 
 
 def _pool(n_workers: int) -> _Crew:

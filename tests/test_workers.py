@@ -263,3 +263,37 @@ def test_a_forked_child_gets_fresh_pools():
         pytest.fail("the forked child hung: it submitted to the parent's pool, whose threads it does not have")
     assert child.exitcode == 0
     assert queue.get(timeout=5) == [0, 1, 2, 3]
+
+
+def _thread_state(native_id):
+    with open(f"/proc/self/task/{native_id}/stat") as stat:
+        return stat.read().rsplit(")", 1)[1].split()[0]
+
+
+@pytest.mark.skipif(not os.path.exists("/proc/self/task"), reason="reads thread states from Linux's /proc")
+@pytest.mark.skipif(os.environ.get("NUMBA_DISABLE_JIT") == "1", reason="without the JIT nothing polls")
+def test_rest_stops_the_pool_threads_polling_and_they_still_take_parts_after(monkeypatch):
+    monkeypatch.setattr(workers, "POLL_SECONDS", 30.0)  # polls all through the test unless told to rest
+    seen, lock = [], threading.Lock()
+    with workers.threads(2):
+        workers.run_parts(_record, 2, seen, lock)
+    pool_thread = next(t for t in threading.enumerate() if t.name == "polyshade-0")
+    workers._pool(1).submit(lambda: None)  # a job it polls for after, if it was asleep
+    time.sleep(0.05)
+    assert _thread_state(pool_thread.native_id) == "R"  # polling, a core's worth
+    workers.rest()
+    deadline = time.perf_counter() + 5.0
+    while _thread_state(pool_thread.native_id) != "S" and time.perf_counter() < deadline:
+        time.sleep(0.0005)
+    time.sleep(0.01)  # longer than the linger after the signal: a thread still polling would run
+    assert _thread_state(pool_thread.native_id) == "S"
+    barrier, finished = threading.Barrier(2, timeout=20), []
+
+    def both(part, n_parts):  # returns only if both threads take a part
+        finished.append(part)
+        barrier.wait()
+
+    with workers.threads(2):
+        workers.run_parts(both, 2)
+    assert sorted(finished) == [0, 1]
+    workers.rest()
