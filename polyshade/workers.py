@@ -105,8 +105,9 @@ class _Crew:
     polls for the next for POLL_SECONDS (the GIL released), then blocks until one is posted.
 
     A job that returns an int64 array asks for a signal: its element 0 is incremented once the
-    thread has released the GIL (kernels/spin.py), so that the thread polling it for the job's end
-    does not block on the GIL."""
+    thread has released the GIL to poll for its next job (kernels/spin.py), so that the thread
+    polling the array for the job's end does not block on the GIL; when the next job is already
+    there, at once, with the GIL held."""
 
     def __init__(self, n_workers: int):
         self._posted = np.zeros(n_workers * _LINE, np.int64)  # [i * _LINE]: jobs posted to thread i
@@ -191,9 +192,12 @@ def poll_until_changed(counter, index: int, seen: int, seconds: float, linger_se
     if _polls_per_second is None:  # a poll's length depends on the CPU (PAUSE: 10-140 cycles)
         probe = np.zeros(1, np.int64)
         spin_until_changed(probe, 0, 0, 1, 0, _NO_SIGNAL, 0)  # compiled or loaded before timing
-        t0 = time.perf_counter()
-        spin_until_changed(probe, 0, 0, 2000, 0, _NO_SIGNAL, 0)
-        _polls_per_second = 2000 / max(time.perf_counter() - t0, 1e-6)
+        fastest = float("inf")
+        for _ in range(3):  # the fastest of three: a pause of the thread only makes one slower
+            t0 = time.perf_counter()
+            spin_until_changed(probe, 0, 0, 2000, 0, _NO_SIGNAL, 0)
+            fastest = min(fastest, time.perf_counter() - t0)
+        _polls_per_second = 2000 / max(fastest, 1e-6)
     return spin_until_changed(counter, index, seen, int(seconds * _polls_per_second),
                               int(linger_seconds * _polls_per_second), signal, 0)
 

@@ -1,11 +1,11 @@
 """Waiting for another thread without giving up the core: a counter polled with the GIL released.
 
 This machine is a virtual machine whose idle vCPU halts (no guest halt-polling: cpuidle driver
-"none"), and a halted vCPU runs again only when the host schedules it: a thread blocked on a lock
-for a few hundred microseconds took 0.15-0.45 ms (median) to run again once woken, 0.2-1.1 ms at the
-90th percentile, against 20-30 us when it was woken at once. A frame hands work between its two
-threads at every stage; polyshade.workers has each side poll for the other's signal for a while
-here, as OpenMP's runtimes do (OMP_WAIT_POLICY), before it blocks.
+"none"), and a halted vCPU runs again only when the host schedules it: a thread that had blocked
+for 10-45 ms took 0.15-0.45 ms (medians of 200 hand-offs) to run again once woken, 0.26-1.1 ms at
+the 90th percentile, against 20 us when it was woken right after it blocked. A frame hands work
+between its two threads at every stage; polyshade.workers has each side poll for the other's signal
+for a while here, as OpenMP's runtimes do (OMP_WAIT_POLICY), before it blocks.
 """
 import platform
 
