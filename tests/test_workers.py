@@ -82,7 +82,7 @@ def test_no_part_starts_after_a_part_has_failed():
 
 
 def test_a_pool_thread_does_the_jobs_posted_to_it_in_turn():
-    order, lock = [], threading.Lock()
+    order = []
     release, _ = _busy_pool_thread()
     for k in range(50):
         workers._pool(1).submit(lambda k=k: order.append(k))
