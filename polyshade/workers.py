@@ -300,7 +300,7 @@ def run_parts(kernel, n_parts: int, *args) -> None:
     taken until none is left, so a part may run on any of them, and the call returns once every part
     is done, without waiting for a pool thread that has taken none: a pool thread that starts late
     does fewer parts, or none, instead of holding the stage up. A pool thread asleep for a frame's
-    length took 0.15-0.45 ms here to start (medians of 200 hand-offs; 0.2-1.1 ms at the 90th
+    length took 0.15-0.45 ms here to start (medians of 200 hand-offs; 0.26-1.1 ms at the 90th
     percentile), as long as a 4K frame's whole projection; with parts fixed per thread in advance
     the calling thread waited that long after its own. The calling thread does every part when the
     pool's threads cannot be started (interpreter shutdown). An exception in a part is raised here;
