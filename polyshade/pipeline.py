@@ -515,19 +515,13 @@ def _resolve_colors(mode, layout, shading, surface_colors, draw_face, draw_facin
 def _flat_colors(shading, surface_colors, draw_face, draw_facing, material, lights, quantized):
     """(colors, colors_8bit): (T, 3) float64 intensity of each draw triangle, the model at its face's
     centroid with the face normal (and, with vertex colours, the colour at the centroid: the mean of
-    its corners' colours); (T, 3) uint8, their 8-bit levels when `quantized`, else NO_LEVELS."""
+    its corners' colours); (T, 3) uint8, their 8-bit levels when `quantized`, else NO_LEVELS. The
+    centroids are gathered as they are lit (illuminate_points' faces), in parts on the threads."""
     n_draw = draw_face.shape[0]
-    centroids = scratch.take("flat_centroids", (n_draw, 3))
-    normals = scratch.take("flat_normals", (n_draw, 3))
-    face_colors = scratch.take("flat_face_colors", (n_draw if surface_colors.shape[0] > 1 else 0, 3))
-    shade_kernels.flat_face_points(shading.positions, shading.triangles, shading.face_normals, surface_colors,
-                                   draw_face, draw_facing, centroids, normals, face_colors)
-    if surface_colors.shape[0] > 1:
-        surface_colors = _readonly(face_colors)
     colors = scratch.take("flat_colors", (n_draw, 3))
     colors_8bit = scratch.take("flat_colors_8bit", (n_draw, 3), np.uint8) if quantized else NO_LEVELS
-    illuminate_points(_readonly(centroids), _readonly(normals), surface_colors, False, material, lights, False,
-                      EVERY_POINT, colors, colors_8bit)
+    illuminate_points(shading.positions, shading.face_normals, surface_colors, False, material, lights, False,
+                      EVERY_POINT, colors, colors_8bit, faces=(shading.triangles, draw_face, draw_facing))
     return colors, colors_8bit
 
 

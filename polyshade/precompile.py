@@ -54,14 +54,13 @@ PLAN = (
      "bool bool f64[2] i32[2] f64[3] i64 bool f64[1] u8[2] f64[2] f64[1]", 4.0),
     ("bands.bin_triangles_part", "i64 i64 i32[2] i32[1] i64[2] i32[1]", 0.15),
     ("shade.resolve_band", "i64 i64 i64 i32[2] f64[3] i64 f64[2] u8[2] f64[1] bool f64[3] u8[3]", 0.4),
-    ("shade.flat_face_points_part", "i64 i64 f64[2]ro i32[2]ro f64[2]ro f64[2]ro i32[1] i8[1] f64[2] f64[2] f64[2]",
-     0.2),
     ("shade.phong_rows",
      "i64 i64 i32[2] f64[3] i64 i64 i64 i64 f64[2] i32[1] i8[1] f64[2]ro f64[1] f64[2] f64[1] bool f64[3] u8[3] "
      "bool f64[3] f64[1]", 2.05),
     ("spin.spin_until_changed", "i64[1] i64 i64 i64 i64 i64[1] i64", 0.4),
     ("lighting.illuminate_points_part",
-     "i64 i64 f64[2]ro f64[2]ro f64[2]ro bool f64[1] f64[2] bool u8[1] f64[2] u8[2] f64[2] i64[2]", 0.55),
+     "i64 i64 f64[2]ro f64[2]ro f64[2]ro bool f64[1] f64[2] bool u8[1] f64[2] u8[2] f64[2] i64[2] i32[2]ro i32[1] "
+     "i8[1]", 0.55),
 )
 
 # Kernels compiled in the same process as another because they share a large callee, which each

@@ -409,26 +409,43 @@ def test_the_counted_coverage_is_the_covered_pixels(mode, visibility, output, mo
 @pytest.mark.parametrize("threads", [1, 3])
 @pytest.mark.parametrize("with_colors", [False, True])
 def test_flat_face_points_are_numpys_means_bit_for_bit(threads, with_colors, monkeypatch):
-    """Flat mode lights each face at its centroid: the kernel's (a + b + c) / 3 must be the bits
-    numpy's mean(axis=1) gives (the reference the accuracy figures were measured with)."""
+    """Flat mode lights each face at its centroid: the points illuminate_points gathers by face,
+    (a + b + c) / 3, must be the bits numpy's mean(axis=1) gives (the reference the accuracy
+    figures were measured with), and so must its lit colours be those of the points given whole."""
     from polyshade import workers
-    from polyshade.kernels import shade
+    from polyshade.kernels import lighting
+    from polyshade.kernels.lighting import EVERY_POINT, illuminate_points, pack_lighting
 
-    monkeypatch.setattr(shade, "MIN_FACES_PER_PART", 1)
+    monkeypatch.setattr(lighting, "MIN_POINTS_PER_PART", 1)
     rng = np.random.default_rng(7)
     positions = rng.standard_normal((300, 3)) * 10.0 ** rng.uniform(-6, 6, (300, 1))
     triangles = rng.integers(0, 300, (500, 3)).astype(np.int32)
+    triangles.flags.writeable = False  # as the mesh's are
     face_normals = rng.standard_normal((500, 3))
-    colors = rng.random((300, 3)) if with_colors else np.ones((1, 3))
+    face_normals /= np.linalg.norm(face_normals, axis=1, keepdims=True)
+    colors = rng.random((300, 3)) if with_colors else np.array([[0.8, 0.5, 0.3]])
     draw_face = rng.integers(0, 500, 257).astype(np.int32)
     draw_facing = rng.choice([-1, 1], 257).astype(np.int8)
-    centroids, normals = np.empty((257, 3)), np.empty((257, 3))
-    face_colors = np.full((257 if with_colors else 0, 3), np.nan)
+    two_lights = [{"type": "directional", "direction": [-1, 1, 1]},
+                  {"type": "point", "position": [0.3, 2.0, 1.0], "color": [0.5, 0.4, 0.9]}]
+    scene = _scene("flat", size=(8, 8), lights=two_lights)
+    material, lights = pack_lighting(scene, np.array([0.0, 0.0, 3.0]))
+    by_face, by_face_8bit = np.full((257, 3), np.nan), np.zeros((257, 3), np.uint8)
     with workers.threads(threads):
-        shade.flat_face_points(positions, triangles, face_normals, colors, draw_face, draw_facing, centroids, normals,
-                               face_colors)
+        illuminate_points(positions, face_normals, colors, False, material, lights, False, EVERY_POINT, by_face,
+                          by_face_8bit, faces=(triangles, draw_face, draw_facing))
     tris = triangles[draw_face]
-    assert np.array_equal(centroids, positions[tris].mean(axis=1))
-    assert np.array_equal(normals, face_normals[draw_face] * draw_facing[:, None])
-    if with_colors:
-        assert np.array_equal(face_colors, colors[tris].mean(axis=1))
+    centroids = positions[tris].mean(axis=1)
+    normals = face_normals[draw_face] * draw_facing[:, None]
+    point_colors = colors[tris].mean(axis=1) if with_colors else colors
+    given, given_8bit = np.full((257, 3), np.nan), np.zeros((257, 3), np.uint8)
+    illuminate_points(centroids, normals, point_colors, False, material, lights, False, EVERY_POINT, given,
+                      given_8bit)
+    assert np.isfinite(by_face).all() and np.ptp(by_face) > 0
+    assert np.array_equal(by_face, given) and np.array_equal(by_face_8bit, given_8bit)
+    # The points as the illumination model takes them, one at a time (SPEC's formula, lighting.illuminate).
+    for t in (0, 100, 256):
+        one = np.empty((1, 3))
+        illuminate_points(centroids[t:t + 1], normals[t:t + 1], point_colors[t:t + 1] if with_colors else colors,
+                          False, material, lights, False, EVERY_POINT, one)
+        assert np.array_equal(one[0], by_face[t])

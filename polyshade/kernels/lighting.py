@@ -332,7 +332,8 @@ EVERY_POINT = np.zeros(0, np.uint8)
 NO_LEVELS = np.zeros((0, 3), np.uint8)
 
 
-def illuminate_points(positions, normals, colors, flip, material, lights, clamp, only, out, out_8bit=NO_LEVELS):
+def illuminate_points(positions, normals, colors, flip, material, lights, clamp, only, out, out_8bit=NO_LEVELS,
+                      faces=None):
     """Light many points: out[i] = illuminate(positions[i], normals[i] * (-1 if flip else 1), colors[i]),
     the same bits, through illuminate_columns.
 
@@ -342,25 +343,43 @@ def illuminate_points(positions, normals, colors, flip, material, lights, clamp,
     intensities, SPEC). only: (k,) uint8, light just the points where it is nonzero (out is left
     as it was elsewhere), or EVERY_POINT. out: (k, 3) float64, written. out_8bit: (k, 3) uint8, also
     written with SPEC's 8-bit level of each value of out (quantize.quantize_value), or NO_LEVELS.
+
+    faces: None, or (triangles (m, 3) int32, face (T,) int32, side (T,) int8): flat mode's points,
+    gathered as they are lit instead of written out first: T points, point t on face f = face[t] of
+    the mesh `triangles` indexes, at its centroid (a + b + c) / 3 of its corners in `positions` (the
+    bits numpy's mean gives), with the face normal normals[f] * side[t] (normals: (m, 3) face
+    normals; side -1 for a back face), and, when colors has a row per vertex, the mean of its
+    corners' colours. out, out_8bit and only then have a row per point (T).
     """
-    n_parts = parts_for(positions.shape[0], MIN_POINTS_PER_PART)
+    triangles, face, side = _NO_FACES if faces is None else faces
+    n_points = positions.shape[0] if faces is None else face.shape[0]
+    n_parts = parts_for(n_points, MIN_POINTS_PER_PART)
     work = np.empty((n_parts, W_ROWS * COLUMNS))
     picked = np.empty((n_parts, COLUMNS), np.int64)
     run_parts(illuminate_points_part, n_parts, positions, normals, colors, flip, material, lights, clamp, only, out,
-              out_8bit, work, picked)
+              out_8bit, work, picked, triangles, face, side)
+
+
+# illuminate_points' `faces` when there are none: the points are given. Typed as flat mode's
+# arguments are (the mesh's triangles read-only, the draw list's arrays not), so that the kernel
+# compiles once.
+_NO_FACES = (np.zeros((0, 3), np.int32), np.zeros(0, np.int32), np.zeros(0, np.int8))
+_NO_FACES[0].flags.writeable = False
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def illuminate_points_part(part, n_parts, positions, normals, colors, flip, material, lights, clamp, only, out,
-                           out_8bit, work, picked):
+                           out_8bit, work, picked, triangles, face, side):
     """illuminate_points() for points [part * k // n_parts, (part + 1) * k // n_parts), COLUMNS at a
-    time. work: (n_parts, W_ROWS * COLUMNS) float64, picked: (n_parts, COLUMNS) int64: each part's
-    rows, overwritten."""
+    time (k: the points, or with faces, face.shape[0] of them). work: (n_parts, W_ROWS * COLUMNS)
+    float64, picked: (n_parts, COLUMNS) int64: each part's rows, overwritten. triangles, face,
+    side: illuminate_points' faces, or 0-length (_NO_FACES) when the points are given."""
     sign = -1.0 if flip else 1.0
     color_step = 1 if colors.shape[0] > 1 else 0  # 0: one colour row shared by every point
     every = only.shape[0] == 0
     levels = out_8bit.shape[0] > 0
-    k = positions.shape[0]
+    by_face = face.shape[0] > 0
+    k = face.shape[0] if by_face else positions.shape[0]
     own = work[part]
     chosen = picked[part]
     n = COLUMNS
@@ -373,18 +392,41 @@ def illuminate_points_part(part, n_parts, positions, normals, colors, flip, mate
                 chosen[m] = i
                 m += 1
             i += 1
-        for j in range(m):
-            p = unsigned(chosen[j])  # no wrap-around (kernels/indexing.py)
-            c = unsigned(chosen[j] * color_step)
-            own[W_NX * n + j] = sign * normals[p, 0]
-            own[W_NY * n + j] = sign * normals[p, 1]
-            own[W_NZ * n + j] = sign * normals[p, 2]
-            own[W_PX * n + j] = positions[p, 0]
-            own[W_PY * n + j] = positions[p, 1]
-            own[W_PZ * n + j] = positions[p, 2]
-            own[W_CR * n + j] = colors[c, 0]
-            own[W_CG * n + j] = colors[c, 1]
-            own[W_CB * n + j] = colors[c, 2]
+        if by_face:
+            for j in range(m):
+                t = unsigned(chosen[j])  # no wrap-around (kernels/indexing.py)
+                f = unsigned(face[t])
+                a = unsigned(triangles[f, 0])
+                b = unsigned(triangles[f, 1])
+                c = unsigned(triangles[f, 2])
+                facing = side[t]
+                own[W_NX * n + j] = sign * (normals[f, 0] * facing)
+                own[W_NY * n + j] = sign * (normals[f, 1] * facing)
+                own[W_NZ * n + j] = sign * (normals[f, 2] * facing)
+                own[W_PX * n + j] = (positions[a, 0] + positions[b, 0] + positions[c, 0]) / 3.0
+                own[W_PY * n + j] = (positions[a, 1] + positions[b, 1] + positions[c, 1]) / 3.0
+                own[W_PZ * n + j] = (positions[a, 2] + positions[b, 2] + positions[c, 2]) / 3.0
+                if color_step:
+                    own[W_CR * n + j] = (colors[a, 0] + colors[b, 0] + colors[c, 0]) / 3.0
+                    own[W_CG * n + j] = (colors[a, 1] + colors[b, 1] + colors[c, 1]) / 3.0
+                    own[W_CB * n + j] = (colors[a, 2] + colors[b, 2] + colors[c, 2]) / 3.0
+                else:
+                    own[W_CR * n + j] = colors[0, 0]
+                    own[W_CG * n + j] = colors[0, 1]
+                    own[W_CB * n + j] = colors[0, 2]
+        else:
+            for j in range(m):
+                p = unsigned(chosen[j])  # no wrap-around (kernels/indexing.py)
+                c = unsigned(chosen[j] * color_step)
+                own[W_NX * n + j] = sign * normals[p, 0]
+                own[W_NY * n + j] = sign * normals[p, 1]
+                own[W_NZ * n + j] = sign * normals[p, 2]
+                own[W_PX * n + j] = positions[p, 0]
+                own[W_PY * n + j] = positions[p, 1]
+                own[W_PZ * n + j] = positions[p, 2]
+                own[W_CR * n + j] = colors[c, 0]
+                own[W_CG * n + j] = colors[c, 1]
+                own[W_CB * n + j] = colors[c, 2]
         illuminate_columns(own, m, material, lights)
         for j in range(m):
             p = unsigned(chosen[j])  # no wrap-around (kernels/indexing.py)

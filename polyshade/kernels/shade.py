@@ -261,47 +261,6 @@ def phong_rows(row_lo, row_hi, tri_id, gbuf, band_row0, normal_at, position_at, 
 
 # _nrt=False: borrow the arrays without reference counting, which in a per-pixel call cost two
 # atomic operations (docs/architecture.md, 'No array arguments in per-pixel or per-triangle calls').
-def flat_face_points(positions, triangles, face_normals, vertex_colors, draw_face, draw_facing, centroids, normals,
-                     colors):
-    """Where flat mode lights each draw triangle: flat_face_points_part() for every triangle, a range
-    of them per current thread (polyshade.workers).
-
-    positions (k, 3), triangles (m, 3), face_normals (m, 3) unit: the shading mesh, world space.
-    vertex_colors: (k, 3) per-vertex colours, or (1, 3) when there are none. draw_face, draw_facing:
-    (T,) the draw list's source face and side. Outputs (T, 3) float64: centroids, the mean of the
-    face's corners; normals, its face normal, flipped for a back face; colors, the mean of its
-    corners' colours (untouched without vertex colours). The sums are the ones numpy's mean takes,
-    (a + b + c) / 3, in that order: the same bits.
-    """
-    run_parts(flat_face_points_part, parts_for(draw_face.shape[0], MIN_FACES_PER_PART), positions, triangles,
-              face_normals, vertex_colors, draw_face, draw_facing, centroids, normals, colors)
-
-
-MIN_FACES_PER_PART = 32768
-
-
-@njit(cache=True, nogil=True, error_model="numpy")
-def flat_face_points_part(part, n_parts, positions, triangles, face_normals, vertex_colors, draw_face, draw_facing,
-                          centroids, normals, colors):
-    """flat_face_points() for draw triangles [part * T // n_parts, (part + 1) * T // n_parts)."""
-    n_tris = draw_face.shape[0]
-    first = part * n_tris // n_parts
-    end = (part + 1) * n_tris // n_parts
-    faces, sides = draw_face[first:end], draw_facing[first:end]  # indexed from 0: no negative-index fix-ups
-    centroids, normals, colors = centroids[first:end], normals[first:end], colors[first:end]
-    with_colors = vertex_colors.shape[0] > 1
-    for t in range(faces.shape[0]):
-        f = faces[t]
-        a = triangles[f, 0]
-        b = triangles[f, 1]
-        c = triangles[f, 2]
-        for axis in range(3):
-            centroids[t, axis] = (positions[a, axis] + positions[b, axis] + positions[c, axis]) / 3.0
-            normals[t, axis] = face_normals[f, axis] * sides[t]
-            if with_colors:
-                colors[t, axis] = (vertex_colors[a, axis] + vertex_colors[b, axis] + vertex_colors[c, axis]) / 3.0
-
-
 @njit(cache=True, _nrt=False)
 def surface_normal(gbuf, row, i, normal_at, t, draw_face, draw_facing, face_normals):
     """Unit world-space normal of the surface seen at the pixel whose channels are gbuf[row, :, i],
