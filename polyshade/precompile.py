@@ -52,7 +52,7 @@ PLAN = (
     ("edgewalk.raster_rows",
      "i64 i64 i32[1] i64 i64 f64[2] i64[2] f64[2] i64[2] f64[2]ro f64[2]ro f64[2] f64[2] i32[2] i8[1] i32[2] "
      "bool bool f64[2] i32[2] f64[3] i64 bool f64[1] u8[2] f64[2] f64[1]", 4.0),
-    ("bands.bin_triangles_part", "i64 i64 i32[2] i32[1] i64[2] i32[1]", 0.15),
+    ("bands.bin_triangles_part", "i64 i64 i32[2] i32[1] i64[2] i32[1] i64[3]", 0.15),
     ("shade.resolve_band", "i64 i64 i64 i32[2] f64[3] i64 f64[2] u8[2] f64[1] bool f64[3] u8[3]", 0.4),
     ("shade.phong_rows",
      "i64 i64 i32[2] f64[3] i64 i64 i64 i64 f64[2] i32[1] i8[1] f64[2]ro f64[1] f64[2] f64[1] bool f64[3] u8[3] "

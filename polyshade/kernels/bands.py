@@ -55,8 +55,9 @@ def bin_triangles(draw_rows, height, n_bands, bounds=None):
 
     A counting sort in parallel (bin_triangles_part): each part counts its slice of the draw list
     per band, the counts give every (part, band) its place, and each part then writes its
-    triangles there, so the bins are the same for any number of parts. ico8's 400,000 drawn faces
-    (60 bands) took 2.5-3.8 ms serially, 1.6 ms on two threads.
+    triangles there, so the bins are the same for any number of parts. ico8 Phong at 1080p (400,000
+    drawn faces, 60 bands), in frames, medians of 16 alternated rounds: 3.2 ms on one thread, 2.1 ms
+    on two (bin_triangles_part's loops before: 4.6 / 2.9 ms).
     """
     n_tris = draw_rows.shape[0]
     n_parts = parts_for(n_tris, MIN_TRIANGLES_PER_BIN_PART)
@@ -64,7 +65,8 @@ def bin_triangles(draw_rows, height, n_bands, bounds=None):
     row_band = scratch.take("row_band", height, np.int32)
     row_band[:] = np.repeat(np.arange(n_bands, dtype=np.int32), np.diff(bounds))
     counts = scratch.take("bin_counts", (n_parts, n_bands), np.int64)
-    run_parts(bin_triangles_part, n_parts, draw_rows, row_band, counts, _NO_FACES)
+    steps = scratch.take("bin_steps", (n_parts, COUNT_LANES, n_bands + 1), np.int64)
+    run_parts(bin_triangles_part, n_parts, draw_rows, row_band, counts, _NO_FACES, steps)
     bin_start = scratch.take("bin_start", n_bands + 1, np.int64)
     bin_start[0] = 0
     np.cumsum(counts.sum(axis=0), out=bin_start[1:])
@@ -72,11 +74,15 @@ def bin_triangles(draw_rows, height, n_bands, bounds=None):
     cursors = scratch.take("bin_cursors", (n_parts, n_bands), np.int64)
     cursors[:] = bin_start[:-1] + np.cumsum(counts, axis=0) - counts
     bin_tris = scratch.take("bin_tris", bin_start[n_bands], np.int32)
-    run_parts(bin_triangles_part, n_parts, draw_rows, row_band, cursors, bin_tris)
+    run_parts(bin_triangles_part, n_parts, draw_rows, row_band, cursors, bin_tris, steps)
     return bin_start, bin_tris
 
 
 MIN_TRIANGLES_PER_BIN_PART = 32768
+# The count pass keeps this many histograms, triangle t adding to histogram t % COUNT_LANES: the
+# draw list's neighbours mostly reach the same band, and one histogram made every count wait for
+# the one before it to be stored.
+COUNT_LANES = 4
 
 
 def uniform_bounds(height, n_bands):
@@ -111,13 +117,20 @@ def work_balanced_bounds(row_work, rows_per_bin, height, n_bands):
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def bin_triangles_part(part, n_parts, draw_rows, row_band, per_band, bin_tris):
+def bin_triangles_part(part, n_parts, draw_rows, row_band, per_band, bin_tris, steps):
     """bin_triangles' pass over draw-list triangles [part * T // n_parts, (part + 1) * T // n_parts).
 
     One kernel for both passes (one to compile): with bin_tris of length 0, per_band[part] gets how
     many of them reach each band; else per_band[part, b] is the cursor where the next of them in
     band b goes (advanced past them). row_band: (height,) int32, each row's band (a lookup: two
-    divisions a triangle made a pass over ico8's 400,000 drawn faces 3 ms).
+    divisions a triangle made a pass over ico8's 400,000 drawn faces 3 ms). steps: (n_parts,
+    COUNT_LANES, n_bands + 1) int64, the count pass's working rows.
+
+    The count adds 1 at a triangle's first band and -1 past its last, in one of COUNT_LANES
+    histograms, and sums them up once: no loop over its bands and no chain of dependent stores
+    (ico6 at 3840x2160, 27,206 faces in 48 bands: 153 -> 67 us). The placing pass keeps the cursor
+    of the band the last triangle ended in in a register, where the next one mostly goes too
+    (210 -> 175 us).
     """
     counting = bin_tris.shape[0] == 0
     n_tris = draw_rows.shape[0]
@@ -125,19 +138,44 @@ def bin_triangles_part(part, n_parts, draw_rows, row_band, per_band, bin_tris):
     rows = draw_rows[first:(part + 1) * n_tris // n_parts]  # indexed from 0: no negative-index fix-ups
     slots = per_band[part]
     if counting:
+        lanes = steps[part]
+        for lane in range(COUNT_LANES):
+            for b in range(lanes.shape[1]):
+                lanes[lane, b] = 0
+        for t in range(rows.shape[0]):
+            row_first, row_end = rows[t, 0], rows[t, 1]
+            if row_first < row_end:
+                # Unsigned indices: no wrap-around (kernels/indexing.py).
+                lane = unsigned(t % COUNT_LANES)
+                lanes[lane, unsigned(row_band[unsigned(row_first)])] += 1
+                lanes[lane, unsigned(row_band[unsigned(row_end - 1)] + 1)] -= 1
+        running = 0
         for b in range(slots.shape[0]):
-            slots[b] = 0
+            for lane in range(COUNT_LANES):
+                running += lanes[lane, b]
+            slots[b] = running
+        return
+    held_band = -1  # the band whose cursor is `held` (slots[held_band] is stale meanwhile)
+    held = 0
     for t in range(rows.shape[0]):
         row_first, row_end = rows[t, 0], rows[t, 1]
         if row_first < row_end:
-            # Unsigned indices: no wrap-around (kernels/indexing.py).
-            for b in range(row_band[unsigned(row_first)], row_band[unsigned(row_end - 1)] + 1):
+            band_first = row_band[unsigned(row_first)]
+            band_last = row_band[unsigned(row_end - 1)]
+            if band_first == band_last and band_first == held_band:
+                bin_tris[unsigned(held)] = first + t
+                held += 1
+                continue
+            if held_band >= 0:
+                slots[unsigned(held_band)] = held
+            for b in range(band_first, band_last + 1):
                 band = unsigned(b)
-                if counting:
-                    slots[band] += 1
-                else:
-                    bin_tris[unsigned(slots[band])] = first + t
-                    slots[band] += 1
+                bin_tris[unsigned(slots[band])] = first + t
+                slots[band] += 1
+            held_band = band_last
+            held = slots[unsigned(band_last)]
+    if held_band >= 0:
+        slots[unsigned(held_band)] = held
 
 
 def rasterize(screen, fixed, extra_screen, extra_fixed, channels, channels_back, extra_channels, extra_channels_back,
