@@ -115,8 +115,10 @@ class _Crew:
         self._ready = [threading.Condition(threading.Lock()) for _ in range(n_workers)]
         self._next = 0
         poll_until_changed(self._posted, 0, 0, 0.0)  # the polling kernel loaded (or compiled) before use
-        for i in range(n_workers):
-            threading.Thread(target=self._work, args=(i,), name=f"polyshade-{i}", daemon=True).start()
+        self.threads = [threading.Thread(target=self._work, args=(i,), name=f"polyshade-{i}", daemon=True)
+                        for i in range(n_workers)]
+        for thread in self.threads:
+            thread.start()
 
     def submit(self, job) -> None:
         """Have the next thread (in turn) call job() once it is done with what it was given before."""

@@ -277,7 +277,7 @@ def test_rest_stops_the_pool_threads_polling_and_they_still_take_parts_after(mon
     seen, lock = [], threading.Lock()
     with workers.threads(2):
         workers.run_parts(_record, 2, seen, lock)
-    pool_thread = next(t for t in threading.enumerate() if t.name == "polyshade-0")
+    pool_thread = workers._pool(1).threads[0]  # (each thread count's pool names its threads alike)
     workers._pool(1).submit(lambda: None)  # a job it polls for after, if it was asleep
     time.sleep(0.05)
     assert _thread_state(pool_thread.native_id) == "R"  # polling, a core's worth
