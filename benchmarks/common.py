@@ -390,6 +390,7 @@ class Config:
     overdraw_size: tuple
     thread_counts: tuple
     thread_repeats: int        # the 1-vs-2-thread comparison's rounds
+    thread_partner: bool       # also time two 1-thread frames at once, in two processes (benchmarks/partner.py)
     peer_scenes: tuple         # (label, mesh kind, mesh arg, mode, width, height)
     peer_thread_scenes: tuple
     peer_repeats: int

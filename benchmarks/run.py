@@ -41,7 +41,8 @@ FULL = Config(
     overdraw_layers=(1, 2, 4, 8, 16, 32),
     overdraw_size=(1920, 1080),
     thread_counts=(1, 2),
-    thread_repeats=15,
+    thread_repeats=21,
+    thread_partner=True,
     peer_scenes=tuple([("ico7", "ico", 7, m, 1920, 1080) for m in common.MODES]
                       + [("ico8", "ico", 8, m, 1920, 1080) for m in common.MODES]
                       + [("ico5", "ico", 5, m, 512, 512) for m in common.MODES]
@@ -72,6 +73,7 @@ QUICK = Config(
     overdraw_size=(320, 180),
     thread_counts=(1, 2),
     thread_repeats=2,
+    thread_partner=True,
     peer_scenes=(("ico3", "ico", 3, "gouraud", 192, 108), ("ico3", "ico", 3, "phong", 192, 108)),
     peer_thread_scenes=(("ico3", "ico", 3, "phong", 128, 128),),
     peer_repeats=3,
@@ -251,6 +253,7 @@ def main(argv=None):
                 text += (f"## Threads\n\n1 and 2 threads interleaved in one loop, {cfg.thread_repeats} rounds; "
                          "speed-up = median(1 thread) / "
                          "median(2 threads); 'images identical' compares the 8-bit images bit for bit and the covered-pixel counts.\n\n"
+                         + scaling.THREADS_MACHINE_NOTE + "\n\n"
                          + scaling.threads_table(thread_rows) + "\n")
             plot_lines = ""
             if want_plots:

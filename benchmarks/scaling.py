@@ -12,6 +12,7 @@ shade) plus two measured here on the finished frame: resolve (polyshade.image.to
 quantise) and encode (PNG bytes through polyshade.image.encode). The frame time is render_frame's
 wall time; resolve and encode are reported beside it, not inside it.
 """
+import contextlib
 import math
 import time
 
@@ -19,6 +20,7 @@ import numpy as np
 
 from . import common
 from .common import fmt, fmt_ms, log, markdown_table, short_count
+from .partner import Partner
 
 EXTRA_STAGES = ("resolve", "encode")
 
@@ -143,31 +145,58 @@ def thread_scenes(cfg):
 
 
 def run_threads(cfg):
-    """Rows of 1 vs 2 (cfg.thread_counts) threads, interleaved, per scene and mode."""
+    """Rows of 1 vs 2 (cfg.thread_counts) threads, interleaved, per scene and mode; with
+    cfg.thread_partner, rounds of two one-thread frames at once in two processes beside them
+    (benchmarks/partner.py: the machine's own two-core speed-up)."""
+    from polyshade import workers
+
     rows = []
-    for label, factory, w, h in thread_scenes(cfg):
+    for index, (label, factory, w, h) in enumerate(thread_scenes(cfg)):
         mesh = common.prepare_mesh(*factory())
-        for mode in cfg.scaling_modes:
-            scene = common.make_scene(mode, w, h)
-            recs = {n: common.StatsRecorder(common.render_timer(mesh, scene, n)) for n in cfg.thread_counts}
-            for r in recs.values():
-                r()
-                r.reset()
-            times, frames = common.time_interleaved(recs, cfg.thread_repeats, warmup=0)
-            base = frames[cfg.thread_counts[0]]
-            # The timed frames are 8-bit framebuffers (common.render_timer): compare those bytes, and
-            # the covered-pixel counts (they keep no depth buffer to compare).
-            assert base.image is not None, "the thread comparison needs the 8-bit framebuffer"
-            identical = all(np.array_equal(base.image, f.image)
-                            and base.stats["pixels_covered"] == f.stats["pixels_covered"] for f in frames.values())
-            for n in cfg.thread_counts:
-                rows.append({"kind": "threads", "label": label, "mode": mode, "width": w, "height": h,
-                             "threads": n, "seconds": common.median(times[n]), "seconds_all": times[n],
-                             "stages": common.stage_medians(recs[n].stats), "identical": identical,
-                             "triangles": int(mesh.triangles.shape[0])})
-            t1, t2 = (common.median(times[n]) for n in cfg.thread_counts[:2])
-            log(f"  threads {label:40s} {mode:8s} {t1 * 1e3:8.1f} / {t2 * 1e3:8.1f} ms  x{t1 / t2:.2f}  "
-                f"identical={identical}")
+        with contextlib.ExitStack() as stack:
+            partner = stack.enter_context(Partner(cfg.name, index)) if cfg.thread_partner else None
+            for mode in cfg.scaling_modes:
+                scene = common.make_scene(mode, w, h)
+                recs = {n: common.StatsRecorder(common.render_timer(mesh, scene, n)) for n in cfg.thread_counts}
+                fns = dict(recs)
+                at_once = []
+                if partner is not None:
+                    partner.prepare(mode)
+                    one = common.render_timer(mesh, scene, 1)
+
+                    def frame_at_once(mode=mode, one=one):
+                        workers.rest()  # no pool thread polling on the partner's core
+                        at_once.append(partner.frame_at_once(mode, one))
+
+                    fns["at once"] = frame_at_once
+                for fn in fns.values():
+                    fn()
+                for r in recs.values():
+                    r.reset()
+                at_once.clear()
+                times, frames = common.time_interleaved(fns, cfg.thread_repeats, warmup=0)
+                base = frames[cfg.thread_counts[0]]
+                # The timed frames are 8-bit framebuffers (common.render_timer): compare those bytes, and
+                # the covered-pixel counts (they keep no depth buffer to compare).
+                assert base.image is not None, "the thread comparison needs the 8-bit framebuffer"
+                identical = all(np.array_equal(base.image, frames[n].image)
+                                and base.stats["pixels_covered"] == frames[n].stats["pixels_covered"]
+                                for n in cfg.thread_counts)
+                for n in cfg.thread_counts:
+                    row = {"kind": "threads", "label": label, "mode": mode, "width": w, "height": h,
+                           "threads": n, "seconds": common.median(times[n]), "seconds_all": times[n],
+                           "stages": common.stage_medians(recs[n].stats), "identical": identical,
+                           "triangles": int(mesh.triangles.shape[0])}
+                    if n == 1 and at_once:
+                        row["at_once_all"] = at_once
+                        # Each process's frame, both rendering at once: their mean per round.
+                        row["at_once_seconds"] = common.median([(a + b) / 2 for a, b in at_once])
+                    rows.append(row)
+                t1, t2 = (common.median(times[n]) for n in cfg.thread_counts[:2])
+                machine = (f"  two 1-thread processes at once {rows[-2]['at_once_seconds'] * 1e3:8.1f} ms "
+                           f"(machine x{2 * t1 / rows[-2]['at_once_seconds']:.2f})" if at_once else "")
+                log(f"  threads {label:40s} {mode:8s} {t1 * 1e3:8.1f} / {t2 * 1e3:8.1f} ms  x{t1 / t2:.2f}  "
+                    f"identical={identical}{machine}")
         del mesh
     return rows
 
@@ -276,12 +305,23 @@ def fits_markdown(fit, joint):
     return "".join(lines)
 
 
+THREADS_MACHINE_NOTE = (
+    "'two 1-thread processes at once': in the same rounds, this process and a second one "
+    "(benchmarks/partner.py) each render the same 1-thread frame, started on the same clock reading; the "
+    "median over rounds of their two frame times' mean. 'machine's speed-up' = 2 x median(1 thread) / that: "
+    "what two independent frames on the two cores gain on this machine at the time, the most a two-thread "
+    "frame could gain; 'of the machine's' = speed-up / machine's speed-up.")
+
+
 def threads_table(rows):
     by = {}
     for r in rows:
         by.setdefault((r["label"], r["mode"]), {})[r["threads"]] = r
+    with_machine = any("at_once_seconds" in d.get(1, {}) for d in by.values())
     header = ["scene", "mode", "1 thread ms", "2 threads ms", "speed-up", "raster speed-up", "shade speed-up",
               "images identical"]
+    if with_machine:
+        header[5:5] = ["two 1-thread processes at once ms", "machine's speed-up", "of the machine's"]
     body = []
     for (label, mode), d in by.items():
         if 1 not in d or 2 not in d:
@@ -292,6 +332,13 @@ def threads_table(rows):
             x, y = a["stages"].get(stage), b["stages"].get(stage)
             return f"{x / y:.2f}x" if x and y else "-"
 
-        body.append([label, mode, fmt_ms(a["seconds"]), fmt_ms(b["seconds"]), f"{a['seconds'] / b['seconds']:.2f}x",
-                     sp("raster"), sp("shade"), "yes" if a["identical"] else "**NO**"])
+        speedup = a["seconds"] / b["seconds"]
+        line = [label, mode, fmt_ms(a["seconds"]), fmt_ms(b["seconds"]), f"{speedup:.2f}x", sp("raster"), sp("shade"),
+                "yes" if a["identical"] else "**NO**"]
+        if with_machine:
+            both = a.get("at_once_seconds")
+            machine = 2 * a["seconds"] / both if both else None
+            line[5:5] = [fmt_ms(both) if both else "-", f"{machine:.2f}x" if machine else "-",
+                         f"{speedup / machine:.0%}" if machine else "-"]
+        body.append(line)
     return markdown_table(header, body)
