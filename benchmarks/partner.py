@@ -1,9 +1,9 @@
 """The thread comparison's second process: one-thread frames rendered at the same moment as the
 main process's own, to measure what this machine gives two busy cores.
 
-A two-thread frame can be at most as fast as two one-thread frames rendered at once, each on its
-own core, let it: where the machine slows each core down when both work (a shared physical core,
-the host's other guests, memory), both slow down alike. So the thread comparison (scaling.py)
+A two-thread frame gains at most what the machine gives two one-thread frames rendered at once,
+each on its own core: where the machine slows each core down when both work (a shared physical
+core, the host's other guests, memory), both slow down alike. So the thread comparison (scaling.py)
 times, beside its one- and two-thread frames, rounds in which this process and the main one each
 render the same one-thread frame, started on the same clock reading, sharing nothing but the
 machine; two one-thread frames in that time are the machine's two-core speed-up.
