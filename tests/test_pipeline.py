@@ -443,7 +443,7 @@ def test_flat_face_points_are_numpys_means_bit_for_bit(threads, with_colors, mon
                       given_8bit)
     assert np.isfinite(by_face).all() and np.ptp(by_face) > 0
     assert np.array_equal(by_face, given) and np.array_equal(by_face_8bit, given_8bit)
-    # The points as the illumination model takes them, one at a time (SPEC's formula, lighting.illuminate).
+    # A point lit on its own comes out as it did among the others (each column is lit by itself).
     for t in (0, 100, 256):
         one = np.empty((1, 3))
         illuminate_points(centroids[t:t + 1], normals[t:t + 1], point_colors[t:t + 1] if with_colors else colors,
