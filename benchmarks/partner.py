@@ -19,6 +19,7 @@ here) waits until then, renders, and answers with the frame's seconds.
 """
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -27,7 +28,6 @@ from . import common
 # How far ahead the frames are started: longer than a blocked child takes to read its line (a
 # blocked thread here ran again 0.15-0.45 ms after it was woken, 1.1 ms at the 90th percentile).
 LEAD_SECONDS = 0.003
-STARTUP_TIMEOUT_S = 300
 
 
 def _config(name):
@@ -40,15 +40,14 @@ class Partner:
     """A child process rendering scaling.thread_scenes(cfg)[scene_index] on one thread on request."""
 
     def __init__(self, cfg_name, scene_index):
+        # The child's stderr goes to a file: a pipe nobody reads could fill and stall it, and reading
+        # a pipe of a child still running would wait for it to end.
+        self._errors = tempfile.TemporaryFile(mode="w+")
         self._proc = subprocess.Popen(
             [sys.executable, "-m", "benchmarks.partner", cfg_name, str(scene_index)],
             cwd=Path(__file__).resolve().parents[1], env=common.child_env(), stdin=subprocess.PIPE,
-            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, bufsize=1)
-        line = self._proc.stdout.readline()
-        if line.strip() != "ready":
-            self.close()
-            raise RuntimeError(f"the thread comparison's partner process did not start: {line!r} "
-                               f"{self._proc.stderr.read()[-2000:]}")
+            stdout=subprocess.PIPE, stderr=self._errors, text=True, bufsize=1)
+        self._expect("ready")
 
     def prepare(self, mode):
         """Have the partner render its first frame of `mode`, untimed."""
@@ -59,8 +58,15 @@ class Partner:
     def _expect(self, word):
         answer = self._proc.stdout.readline()
         if answer.strip() != word:
-            raise RuntimeError(f"the thread comparison's partner process failed: {answer!r} "
-                               f"{self._proc.stderr.read()[-2000:]}")
+            raise self._failure(answer)
+
+    def _failure(self, answer):
+        """The error for an unexpected answer, with the end of the child's stderr; the child is stopped."""
+        self._proc.kill()
+        self._proc.wait()
+        self._errors.seek(0)
+        return RuntimeError(f"the thread comparison's partner process failed: {answer!r} "
+                            f"{self._errors.read()[-2000:]}")
 
     def frame_at_once(self, mode, own_frame):
         """Start own_frame() (a callable rendering one frame) and the partner's frame of `mode` on the
@@ -76,8 +82,7 @@ class Partner:
         try:
             return own, float(answer)
         except ValueError:
-            raise RuntimeError(f"the thread comparison's partner process failed: {answer!r} "
-                               f"{self._proc.stderr.read()[-2000:]}") from None
+            raise self._failure(answer) from None
 
     def close(self):
         if self._proc.poll() is None:
@@ -87,6 +92,7 @@ class Partner:
             except subprocess.TimeoutExpired:
                 self._proc.kill()
                 self._proc.wait()
+        self._errors.close()
 
     def __enter__(self):
         return self
